@@ -22,6 +22,7 @@ pub mod feed_schedule;
 pub mod inverse_kinematics;
 pub mod joint_compliance;
 pub mod kinematics;
+pub mod linearized_model;
 pub mod milling_forces;
 pub mod placement;
 pub mod quasi_static;
