@@ -100,6 +100,8 @@ pub struct IkSolver {
     limits: [[f64; 2]; NJ],
     sign: [f64; NJ],
     offset: [f64; NJ],
+    /// Joint limits inside `[-pi, pi]` (one representative per angle at most).
+    single_turn: [bool; NJ],
     /// Precomputed per-solve constants (see [`IkSolver::solve_theta`]).
     /// `w1 x w2`.
     w01: Vector3<f64>,
@@ -139,7 +141,7 @@ type Root = (f64, f64, f64);
 impl Harmonic {
     #[inline]
     fn new(a: f64, b: f64) -> Self {
-        let rho = a.hypot(b);
+        let rho = (a * a + b * b).sqrt(); // no overflow at robot scales (m)
         Harmonic { rho, psi: b.atan2(a), cp: a / rho, sp: b / rho }
     }
 
@@ -228,7 +230,15 @@ fn line_intersection(p: &Vector3<f64>, u: &Vector3<f64>, q: &Vector3<f64>, v: &V
 pub fn wrap_angle(a: f64) -> f64 {
     // `a.rem_euclid(TAU)`, without the (software) fmod where it is the identity: for
     // |a| < 2 pi, `a % TAU == a` exactly. Same bits as `rem_euclid` for every input.
-    let r = if a.abs() < TAU { a } else { a % TAU };
+    // For TAU <= |a| < 2 TAU the remainder is `a -+ TAU`, exact by Sterbenz's lemma (the
+    // wrist solutions `th + pi` land here), so the fmod is needed only beyond that.
+    let r = if a.abs() < TAU {
+        a
+    } else if a.abs() < 2.0 * TAU {
+        if a > 0.0 { a - TAU } else { -(-a - TAU) } // (the sign of a zero result as fmod gives it)
+    } else {
+        a % TAU
+    };
     let mut x = if r < 0.0 { r + TAU } else { r };
     if x > PI {
         x -= TAU;
@@ -336,6 +346,7 @@ impl IkSolver {
             limits: std::array::from_fn(|i| robot.joints[i].limits),
             sign: std::array::from_fn(|i| robot.joints[i].sign),
             offset: std::array::from_fn(|i| robot.joints[i].offset),
+            single_turn: std::array::from_fn(|i| robot.joints[i].limits[0] >= -PI && robot.joints[i].limits[1] <= PI),
             w01: w[0].cross(&w[1]),
             u3,
             ww,
@@ -477,6 +488,28 @@ impl IkSolver {
         Some(q)
     }
 
+    /// [`Self::to_controller`] with a zero reference: the wrapped value in (-pi, pi] is the
+    /// representative nearest zero, so the general search runs only for a joint whose wrapped
+    /// value lies outside its limits.
+    #[inline]
+    fn to_controller_near_zero(&self, th: &[f64; NJ], margin: f64) -> Option<Joints> {
+        let mut q = [0.0; NJ];
+        for i in 0..NJ {
+            let qi = wrap_angle((th[i] - self.offset[i]) * self.sign[i]);
+            let [lo, hi] = self.limits[i];
+            let (lo, hi) = (lo + margin, hi - margin);
+            q[i] = if qi >= lo && qi <= hi && qi.abs() < PI {
+                qi
+            } else if self.single_turn[i] {
+                // No other representative fits limits inside [-pi, pi].
+                if qi >= lo && qi <= hi { qi } else { return None }
+            } else {
+                nearest_in_limits(qi, 0.0, lo, hi)?
+            };
+        }
+        Some(Joints::from(q))
+    }
+
     /// All solutions for a flange target pose, inside the limits shrunk by `margin` [rad],
     /// each joint at its representative nearest zero.
     pub fn solve(&self, flange: &Frame, margin: f64, out: &mut IkSolutions) {
@@ -484,9 +517,8 @@ impl IkSolver {
         let n = self.solve_theta(flange, None, &mut raw);
         out.len = 0;
         out.outside_limits = 0;
-        let zero = Joints::zeros();
         for (th, configuration) in &raw[..n] {
-            match self.to_controller(th, &zero, margin) {
+            match self.to_controller_near_zero(th, margin) {
                 Some(q) => {
                     out.solutions[out.len] = IkSolution { q, configuration: *configuration };
                     out.len += 1;
@@ -664,7 +696,20 @@ mod tests {
     fn fast_wrap_and_round_match_std() {
         let mut seed = 99u64;
         let mut values = vec![0.0, -0.0, PI, -PI, TAU, -TAU, 0.5, -0.5, 1.5, -2.5, 3.0 * PI, -3.0 * PI, 1e300, -1e300];
-        values.extend([f64::INFINITY, f64::NEG_INFINITY, f64::NAN, TAU - 1e-16, -TAU + 1e-16, 4.5e15 + 0.5, -4.5e15 - 0.5]);
+        values.extend([
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            TAU - 1e-16,
+            -TAU + 1e-16,
+            4.5e15 + 0.5,
+            -4.5e15 - 0.5,
+            2.0 * TAU,
+            -2.0 * TAU,
+            2.0 * TAU - 1e-15,
+            -2.0 * TAU + 1e-15,
+            TAU + 1e-16,
+        ]);
         for _ in 0..100_000 {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
