@@ -142,7 +142,7 @@ impl Harmonic {
     #[inline]
     fn new(a: f64, b: f64) -> Self {
         let rho = (a * a + b * b).sqrt(); // no overflow at robot scales (m)
-        Harmonic { rho, psi: b.atan2(a), cp: a / rho, sp: b / rho }
+        Harmonic { rho, psi: libm::atan2(b, a), cp: a / rho, sp: b / rho }
     }
 
     /// Roots of `a cos x + b sin x = d` (two, possibly equal), each `(x, cos x, sin x)`; `None`
@@ -159,7 +159,7 @@ impl Harmonic {
             return None;
         }
         let r = ratio.clamp(-1.0, 1.0);
-        let delta = r.acos();
+        let delta = libm::acos(r);
         let (cd, sd) = (r, ((1.0 - r) * (1.0 + r)).sqrt());
         let (cp, sp) = (self.cp, self.sp);
         Some([(self.psi + delta, cp * cd - sp * sd, sp * cd + cp * sd), (self.psi - delta, cp * cd + sp * sd, sp * cd - cp * sd)])
@@ -190,7 +190,7 @@ impl Turn {
     /// The angle [rad], exactly [`subproblem1`]'s value.
     #[inline]
     fn angle(&self) -> f64 {
-        self.y.atan2(self.x)
+        libm::atan2(self.y, self.x)
     }
 }
 
@@ -207,7 +207,7 @@ fn rotate_vec(w: &Vector3<f64>, c: f64, s: f64, v: &Vector3<f64>) -> Vector3<f64
 fn subproblem1(w: &Vector3<f64>, u: &Vector3<f64>, v: &Vector3<f64>) -> f64 {
     let up = u - w * w.dot(u);
     let vp = v - w * w.dot(v);
-    w.dot(&up.cross(&vp)).atan2(up.dot(&vp))
+    libm::atan2(w.dot(&up.cross(&vp)), up.dot(&vp))
 }
 
 /// Closest points of two lines `p + s u`, `q + t v`: returns (midpoint, distance); `None` if parallel.
