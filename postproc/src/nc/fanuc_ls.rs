@@ -2467,11 +2467,19 @@ impl Writer<'_> {
             for s in sets {
                 match s.editable {
                     Some(spans) => {
+                        // A frame the program defines moves with the workpiece: t * frame (equal
+                        // to the new frame when the program's frame is the old one).
+                        let text = &self.files[s.file].text;
+                        let mut defined = [0.0; 6];
+                        for (k, sp) in spans.iter().enumerate() {
+                            defined[k] = text.get(sp.0..sp.1).and_then(|v| v.trim().parse::<f64>().ok()).unwrap_or(0.0);
+                        }
+                        let moved = xyzwpr_from_pose(&(t * pose_from_xyzwpr(&defined)), Some(&defined));
                         for (k, sp) in spans.iter().enumerate() {
                             let dec = if k < 3 { 3 } else { 4 };
                             self.plans[s.file].edits.push(TextEdit {
                                 span: SourceSpan { file: s.file, start: sp.0, end: sp.1, line: 0 },
-                                text: fmt_fixed(vals[k], dec, false),
+                                text: fmt_fixed(moved[k], dec, false),
                             });
                         }
                     }

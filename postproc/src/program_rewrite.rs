@@ -1,0 +1,434 @@
+//! From optimization results to program edits, and the one policy for writing rewritten
+//! programs.
+//!
+//! - [`feed_edits`]: per-point feeds of a schedule (the feed of the segment ending at each
+//!   toolpath point, `robomach::feed_schedule`) become per-motion [`FeedEdit`]s: `Set` where one
+//!   feed holds over a motion, `Split` at the points where the schedule changes inside it.
+//!   Neighbouring feeds within [`FeedEditSettings::feed_resolution`] form one segment and
+//!   segments shorter than [`FeedEditSettings::min_segment_length`] are merged into a neighbour;
+//!   a merged segment takes the *smallest* feed of its parts, so the written program never runs
+//!   faster than the schedule anywhere.
+//! - [`placement_edit`]: a re-placed cell becomes a [`PlacementEdit`] (the workpiece frame in
+//!   the robot base before and after, Eq. 1), which each dialect writes as its frame or by
+//!   transforming the targets.
+//! - Compensated targets: the motion model's [`ProgramEdits`] carries no target edits, so no
+//!   dialect writer can write a compensated program; [`TARGET_EDITS_UNSUPPORTED`] says so and
+//!   callers fall back to the G-code toolpath writer.
+//! - [`write_rewritten`]: outputs are written atomically; an original file is never
+//!   overwritten unless [`Destination::InPlace`] is asked for, and then a backup
+//!   (`<file>.bak`, or `<file>.bak.N` if that exists) is written first. Multi-file programs
+//!   (INFORM `CALL JOB`, KRL `.src` + `.dat`, G-code subprograms, pages) write every changed or
+//!   new file in place, or every file of the program into an output directory.
+
+use crate::atomic_write::write_atomic_bytes;
+use crate::diagnostics::Diagnostics;
+use crate::nc::motion_toolpath::{ToolpathContext, motions_to_toolpath};
+use crate::nc::{DialectKind, FeedEdit, FeedSegment, NcDialect, NcOptions, NcProgram, PlacementEdit, ProgramEdits, SourceFile};
+use robomach::cell::Cell;
+use robomach::toolpath::{ClPoint, MotionKind, resample};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Why a compensated program is not written in the program's own dialect.
+pub const TARGET_EDITS_UNSUPPORTED: &str = "the NC writers take feed, placement and paging edits but no per-point target edits, so the compensated toolpath is written as G-code (part frame), not in the program's dialect";
+
+/// How schedule feeds are turned into motion edits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FeedEditSettings {
+    /// Shortest sub-motion a split may write [m]; shorter segments join a neighbour.
+    pub min_segment_length: f64,
+    /// Neighbouring feeds whose ratio differs from 1 by at most this fraction are one segment.
+    pub feed_resolution: f64,
+}
+
+impl Default for FeedEditSettings {
+    /// 5 mm segments, 1 % feed steps.
+    fn default() -> Self {
+        FeedEditSettings { min_segment_length: 5e-3, feed_resolution: 0.01 }
+    }
+}
+
+/// The dialect writer of a parsed program.
+pub fn dialect_of(kind: DialectKind) -> &'static dyn NcDialect {
+    match kind {
+        DialectKind::Inform => &crate::nc::inform::Inform,
+        DialectKind::Krl => &crate::nc::krl::Krl,
+        DialectKind::Rapid => &crate::nc::rapid::Rapid,
+        DialectKind::FanucLs => &crate::nc::fanuc_ls::FanucLs,
+        DialectKind::Gcode => &crate::nc::gcode_program::Gcode,
+        DialectKind::AptCldata => &crate::nc::apt_cldata::AptCldata,
+    }
+}
+
+/// The toolpath points of one program (part frame, programmed feeds), sampled like a job's
+/// operation: the points whose `motion` indices [`feed_edits`] maps back to the program.
+pub fn program_points(
+    program: &NcProgram,
+    ctx: &ToolpathContext<'_>,
+    chord_tolerance: f64,
+    spacing: f64,
+    operation: usize,
+) -> Result<Vec<ClPoint>, Diagnostics> {
+    Ok(resample(&motions_to_toolpath(program, ctx, chord_tolerance)?, spacing, operation))
+}
+
+/// One run of equal feeds along a motion: path length from the motion start to its end [m],
+/// and the smallest and largest feed in it [m/s].
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    end: f64,
+    min: f64,
+    max: f64,
+}
+
+/// Per-motion feed edits from per-point feeds. `points` are a program's toolpath points
+/// ([`program_points`]: `motion` indexes the program's motions, `feed` is the programmed
+/// feed); `feeds[i]` [m/s] is the new feed of the segment ending at point `i`. Only cutting
+/// motions whose feed changes get an edit. Errors: lengths differ, or a cutting feed is not a
+/// finite positive number.
+pub fn feed_edits(points: &[ClPoint], feeds: &[f64], settings: &FeedEditSettings) -> Result<BTreeMap<usize, FeedEdit>, String> {
+    if points.len() != feeds.len() {
+        return Err(format!("{} toolpath points but {} feeds: expected one feed per point", points.len(), feeds.len()));
+    }
+    let res = settings.feed_resolution.max(0.0);
+    let min_len = settings.min_segment_length.max(0.0);
+    let mut edits = BTreeMap::new();
+    let mut runs: Vec<Run> = Vec::new();
+    let mut i = 1;
+    while i < points.len() {
+        let motion = points[i].motion;
+        if points[i].kind != MotionKind::Feed || points[i].operation != points[i - 1].operation {
+            i += 1;
+            continue;
+        }
+        let start = points[i - 1].arc_length;
+        let programmed = points[i].feed;
+        runs.clear();
+        let mut j = i;
+        while j < points.len()
+            && points[j].motion == motion
+            && points[j].kind == MotionKind::Feed
+            && points[j].operation == points[i].operation
+        {
+            let f = feeds[j];
+            if !(f.is_finite() && f > 0.0) {
+                return Err(format!(
+                    "point {j} (motion {motion}, line {}): feed {f} m/s: expected a positive number",
+                    points[j].line
+                ));
+            }
+            let end = points[j].arc_length - start;
+            match runs.last_mut() {
+                Some(r) if r.max.max(f) <= r.min.min(f) * (1.0 + res) => {
+                    r.end = end;
+                    r.min = r.min.min(f);
+                    r.max = r.max.max(f);
+                }
+                _ => runs.push(Run { end, min: f, max: f }),
+            }
+            j += 1;
+        }
+        i = j;
+        let length = runs.last().map_or(0.0, |r| r.end);
+        if length <= 0.0 {
+            continue;
+        }
+        merge_short_runs(&mut runs, min_len);
+        let edit = match runs.as_slice() {
+            [one] => {
+                if (one.min - programmed).abs() <= 1e-12 * programmed.abs() {
+                    continue;
+                }
+                FeedEdit::Set(one.min)
+            }
+            many => FeedEdit::Split(
+                many.iter()
+                    .enumerate()
+                    .map(|(k, r)| FeedSegment {
+                        end_fraction: if k + 1 == many.len() { 1.0 } else { r.end / length },
+                        feed: r.min,
+                    })
+                    .collect(),
+            ),
+        };
+        edits.insert(motion, edit);
+    }
+    Ok(edits)
+}
+
+/// Merge runs shorter than `min_len` into the neighbour with the closer feed (the merged run
+/// keeps the smaller feed) until every run is long enough or one is left.
+fn merge_short_runs(runs: &mut Vec<Run>, min_len: f64) {
+    loop {
+        let len = |k: usize, runs: &[Run]| runs[k].end - if k == 0 { 0.0 } else { runs[k - 1].end };
+        let Some(k) = (0..runs.len()).filter(|&k| len(k, runs) < min_len).min_by(|&a, &b| len(a, runs).total_cmp(&len(b, runs)))
+        else {
+            return;
+        };
+        if runs.len() < 2 {
+            return;
+        }
+        let into_previous = match (k.checked_sub(1), (k + 1 < runs.len()).then_some(k + 1)) {
+            (Some(p), Some(n)) => (runs[p].min - runs[k].min).abs() <= (runs[n].min - runs[k].min).abs(),
+            (Some(_), None) => true,
+            _ => false,
+        };
+        let (a, b) = if into_previous { (k - 1, k) } else { (k, k + 1) };
+        runs[a] = Run { end: runs[b].end, min: runs[a].min.min(runs[b].min), max: runs[a].max.max(runs[b].max) };
+        runs.remove(b);
+    }
+}
+
+/// The placement edit of moving the workpiece from `old` to `new` (the workpiece frame in the
+/// robot base, Eq. 1); `None` when the frames agree.
+pub fn placement_edit(old: &Cell, new: &Cell) -> Option<PlacementEdit> {
+    let (a, b) = (old.part_in_base(), new.part_in_base());
+    if (a.p - b.p).norm() < 1e-12 && (a.r - b.r).norm() < 1e-12 {
+        return None;
+    }
+    Some(PlacementEdit { old_frame: a.to_isometry(), new_frame: b.to_isometry() })
+}
+
+/// Write `program` with `edits` through its dialect's writer.
+pub fn rewrite_program(program: &NcProgram, edits: &ProgramEdits, options: &NcOptions) -> Result<Vec<SourceFile>, Diagnostics> {
+    dialect_of(program.dialect).rewrite(program, edits, options)
+}
+
+/// Where rewritten files go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Destination<'a> {
+    /// A file (a path with an extension, for a single-file result) or a directory (an existing
+    /// one, a path without extension, or whenever the result has several files; created if
+    /// missing; files keep their names). Never one of the program's own files.
+    Output(&'a Path),
+    /// Over the original files, each backed up first; only changed and new files are written.
+    InPlace,
+}
+
+/// One file written.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WrittenFile {
+    /// Where it was written.
+    pub path: PathBuf,
+    /// The backup of the file it replaced (in place).
+    pub backup: Option<PathBuf>,
+    /// Whether the text differs from the program's file of the same name (or is new).
+    pub changed: bool,
+}
+
+fn file_name_of(f: &SourceFile) -> String {
+    f.path
+        .as_ref()
+        .and_then(|p| p.file_name())
+        .or_else(|| Path::new(&f.name).file_name())
+        .map_or_else(|| f.name.clone(), |n| n.to_string_lossy().into_owned())
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
+    }
+}
+
+/// The first free backup name: `<file>.bak`, then `<file>.bak.1`, `.bak.2`, ...
+pub fn backup_path(path: &Path) -> PathBuf {
+    let base = path.as_os_str().to_owned();
+    let with = |suffix: &str| {
+        let mut s = base.clone();
+        s.push(suffix);
+        PathBuf::from(s)
+    };
+    let first = with(".bak");
+    if !first.exists() {
+        return first;
+    }
+    (1u32..).map(|n| with(&format!(".bak.{n}"))).find(|p| !p.exists()).unwrap_or(first)
+}
+
+/// Write the rewritten files of `original` (see the module doc for the policy).
+pub fn write_rewritten(
+    original: &NcProgram,
+    rewritten: &[SourceFile],
+    destination: Destination<'_>,
+) -> Result<Vec<WrittenFile>, String> {
+    let unchanged = |f: &SourceFile| {
+        original.files.iter().any(|o| match (&o.path, &f.path) {
+            (Some(a), Some(b)) => a == b && o.text == f.text,
+            _ => o.name == f.name && o.text == f.text,
+        })
+    };
+    let originals: Vec<&Path> = original.files.iter().filter_map(|f| f.path.as_deref()).collect();
+    let mut out = Vec::new();
+    match destination {
+        Destination::InPlace => {
+            for f in rewritten.iter().filter(|f| !unchanged(f)) {
+                let Some(path) = f.path.as_deref() else {
+                    return Err(format!("{}: not read from disk: expected an output path (-o) instead of in-place", f.name));
+                };
+                let backup = if path.exists() {
+                    let b = backup_path(path);
+                    let old = std::fs::read(path).map_err(|e| format!("{}: cannot read for the backup: {e}", path.display()))?;
+                    write_atomic_bytes(&b, &old).map_err(|e| format!("{}: cannot write the backup: {e}", b.display()))?;
+                    Some(b)
+                } else {
+                    None
+                };
+                write_atomic_bytes(path, f.text.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+                out.push(WrittenFile { path: path.to_path_buf(), backup, changed: true });
+            }
+        }
+        Destination::Output(target) => {
+            let as_dir = target.is_dir()
+                || rewritten.len() > 1
+                || target.extension().is_none()
+                || target.as_os_str().to_string_lossy().ends_with(['/', '\\']);
+            let mut targets: Vec<PathBuf> = Vec::with_capacity(rewritten.len());
+            for f in rewritten {
+                let p = if as_dir { target.join(file_name_of(f)) } else { target.to_path_buf() };
+                if let Some(o) = originals.iter().find(|o| same_file(o, &p)) {
+                    return Err(format!(
+                        "{}: is a file of the program being rewritten: write elsewhere with -o, or pass --in-place (the original is then backed up)",
+                        o.display()
+                    ));
+                }
+                if targets.contains(&p) {
+                    return Err(format!("{}: two files of the rewritten program have this name", p.display()));
+                }
+                targets.push(p);
+            }
+            if as_dir {
+                std::fs::create_dir_all(target)
+                    .map_err(|e| format!("{}: cannot create the output directory: {e}", target.display()))?;
+            }
+            for (f, p) in rewritten.iter().zip(targets) {
+                write_atomic_bytes(&p, f.text.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?;
+                out.push(WrittenFile { path: p, backup: None, changed: !unchanged(f) });
+            }
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+    use robomach::toolpath::PathVertex;
+
+    /// A rapid to the origin, then two straight feed motions of 100 mm and 40 mm along x at
+    /// 20 mm/s, sampled every 10 mm.
+    fn points() -> Vec<ClPoint> {
+        let v = |x: f64, kind: MotionKind, motion: usize| PathVertex {
+            position: Vector3::new(x, 0.0, 0.0),
+            tool_axis: Vector3::z_axis(),
+            tool_x: None,
+            feed: if kind == MotionKind::Feed { 0.02 } else { 0.0 },
+            kind,
+            motion,
+            line: motion + 1,
+        };
+        resample(&[v(0.0, MotionKind::Rapid, 0), v(0.1, MotionKind::Feed, 1), v(0.14, MotionKind::Feed, 2)], 0.01, 0)
+    }
+
+    #[test]
+    fn constant_and_changing_schedules_become_set_and_split() {
+        let p = points();
+        let exact = FeedEditSettings { min_segment_length: 0.0, feed_resolution: 0.0 };
+        // Unchanged feeds: no edits.
+        let same: Vec<f64> = p.iter().map(|q| q.feed).collect();
+        assert!(feed_edits(&p, &same, &exact).unwrap().is_empty());
+        // Motion 1 at 15 mm/s for its first 30 mm, 12 mm/s after; motion 2 at 18 mm/s.
+        let f: Vec<f64> = p
+            .iter()
+            .map(|q| if q.motion == 1 { if q.arc_length <= 0.03 + 1e-12 { 0.015 } else { 0.012 } } else { 0.018 })
+            .collect();
+        let e = feed_edits(&p, &f, &exact).unwrap();
+        assert_eq!(e.len(), 2);
+        let FeedEdit::Split(s) = &e[&1] else { panic!("{e:?}") };
+        assert_eq!(s.len(), 2);
+        assert!((s[0].end_fraction - 0.3).abs() < 1e-12 && s[0].feed == 0.015);
+        assert!(s[1].end_fraction == 1.0 && s[1].feed == 0.012);
+        assert_eq!(e[&2], FeedEdit::Set(0.018));
+        // A 10 mm dip below the minimum segment length joins its neighbour, at the smaller feed.
+        let dip: Vec<f64> =
+            p.iter().map(|q| if q.motion == 1 && (q.arc_length - 0.05).abs() < 1e-9 { 0.01 } else { q.feed }).collect();
+        let e = feed_edits(&p, &dip, &FeedEditSettings { min_segment_length: 0.015, feed_resolution: 0.0 }).unwrap();
+        let FeedEdit::Split(s) = &e[&1] else { panic!("{e:?}") };
+        assert_eq!(s.len(), 2, "{s:?}");
+        assert!((s[0].end_fraction - 0.5).abs() < 1e-12 && s[0].feed == 0.01 && s[1].feed == 0.02, "{s:?}");
+        // Every point's written feed is at most the schedule's.
+        let written = |q: &ClPoint| s.iter().find(|g| (q.arc_length) / 0.1 <= g.end_fraction + 1e-12).unwrap().feed;
+        assert!(p.iter().filter(|q| q.motion == 1).all(|q| written(q) <= dip[p.iter().position(|r| r == q).unwrap()] + 1e-15));
+        // Within the feed resolution: one Set at the smallest feed.
+        let wobble: Vec<f64> =
+            p.iter().enumerate().map(|(k, q)| if q.motion == 2 { 0.018 * (1.0 + 0.001 * k as f64) } else { q.feed }).collect();
+        let e = feed_edits(&p, &wobble, &FeedEditSettings { min_segment_length: 0.0, feed_resolution: 0.01 }).unwrap();
+        assert_eq!(e.len(), 1);
+        let FeedEdit::Set(v) = e[&2] else { panic!() };
+        let first = p.iter().position(|q| q.motion == 2).unwrap();
+        assert!((v - 0.018 * (1.0 + 0.001 * first as f64)).abs() < 1e-15, "the smallest feed: the first point of motion 2");
+        // Bad input is an error, not a panic.
+        assert!(feed_edits(&p, &f[1..], &exact).is_err());
+        let mut bad = f.clone();
+        bad[5] = f64::NAN;
+        assert!(feed_edits(&p, &bad, &exact).unwrap_err().contains("positive"));
+    }
+
+    #[test]
+    fn placement_edit_is_the_part_frame_before_and_after() {
+        let cell = Cell {
+            table: robomach::cell::RotaryTable::level_at(1.9, 0.0, 0.65),
+            placement: Default::default(),
+            tcp: robomach::cell::tcp_along_flange_z(0.3),
+            tool_spin: 0.0,
+        };
+        assert!(placement_edit(&cell, &cell).is_none());
+        let moved = Cell { placement: robomach::cell::Placement { x: 0.1, y: -0.05, z: 0.02, rotation: 0.3 }, ..cell };
+        let e = placement_edit(&cell, &moved).unwrap();
+        let p = nalgebra::Point3::new(0.01, 0.02, 0.03);
+        assert!(((e.new_frame * p).coords - moved.part_in_base().transform_point(&p.coords)).norm() < 1e-12);
+        assert!(((e.old_frame * p).coords - cell.part_in_base().transform_point(&p.coords)).norm() < 1e-12);
+    }
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("robomach-rewrite-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn outputs_never_overwrite_the_original_and_in_place_keeps_backups() {
+        let dir = scratch("policy");
+        let path = dir.join("a.nc");
+        std::fs::write(&path, "G1 X1 F100\n").unwrap();
+        let program = crate::nc::registry::read_program(&path, &NcOptions::default()).unwrap();
+        let mut new = program.files.clone();
+        new[0].text = "G1 X1 F80\n".into();
+        // -o onto the original, or into its directory, is refused.
+        assert!(write_rewritten(&program, &new, Destination::Output(&path)).unwrap_err().contains("--in-place"));
+        assert!(write_rewritten(&program, &new, Destination::Output(&dir)).is_err());
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "G1 X1 F100\n");
+        // -o elsewhere: a file.
+        let w = write_rewritten(&program, &new, Destination::Output(&dir.join("b.nc"))).unwrap();
+        assert_eq!(w, vec![WrittenFile { path: dir.join("b.nc"), backup: None, changed: true }]);
+        assert_eq!(std::fs::read_to_string(dir.join("b.nc")).unwrap(), "G1 X1 F80\n");
+        // In place: backups are numbered, never overwritten.
+        let w = write_rewritten(&program, &new, Destination::InPlace).unwrap();
+        assert_eq!(w[0].backup.as_deref(), Some(dir.join("a.nc.bak").as_path()));
+        assert_eq!(std::fs::read_to_string(dir.join("a.nc.bak")).unwrap(), "G1 X1 F100\n");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "G1 X1 F80\n");
+        let again = crate::nc::registry::read_program(&path, &NcOptions::default()).unwrap();
+        let mut newer = again.files.clone();
+        newer[0].text = "G1 X1 F60\n".into();
+        let w = write_rewritten(&again, &newer, Destination::InPlace).unwrap();
+        assert_eq!(w[0].backup.as_deref(), Some(dir.join("a.nc.bak.1").as_path()));
+        assert_eq!(std::fs::read_to_string(dir.join("a.nc.bak")).unwrap(), "G1 X1 F100\n");
+        assert_eq!(std::fs::read_to_string(dir.join("a.nc.bak.1")).unwrap(), "G1 X1 F80\n");
+        // Unchanged files are not rewritten in place.
+        assert!(write_rewritten(&again, &again.files, Destination::InPlace).unwrap().is_empty());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
