@@ -181,10 +181,13 @@ fn optimize_writes_setup_programs_and_a_before_after_table() {
     assert!(ours <= initial + 1e-9, "{ours} vs {initial}");
     let setup = std::fs::read_to_string(out.join("bracket-setup.toml")).unwrap();
     assert!(setup.contains("[placement]") && setup.contains("rotation_deg"));
-    // The scheduled program is valid G-code for our own reader, with the same path.
-    let g = std::fs::read_to_string(out.join("bracket-scheduled.nc")).unwrap();
-    let p = robomach_postproc::gcode::parse_gcode(&g, "bracket-scheduled.nc", &Default::default()).unwrap();
-    assert!(p.vertices.len() > 100);
+    // The scheduled program is the job's G-code program rewritten in place of its feeds (and
+    // the new placement): readable by our reader, the same blocks outside the edits.
+    let g = std::fs::read_to_string(out.join("bracket-scheduled/bracket-finish.nc")).unwrap();
+    let p = robomach_postproc::gcode::parse_gcode(&g, "bracket-finish.nc", &Default::default()).unwrap();
+    assert!(p.vertices.len() > 10);
+    assert!(g.contains("O1001 (BRACKET FINISH - ROBOMACH SAMPLE)") && g.contains("N230 M30"), "{g}");
+    assert!(!out.join("bracket-scheduled.nc").exists(), "no G-code fallback when the program is rewritten in its dialect");
     assert!(out.join("bracket-compensated.nc").exists() && out.join("bracket-scheduled-interchange.xlsx").exists());
     let mut wb: Xlsx<_> = open_workbook(out.join("bracket-optimize.xlsx")).unwrap();
     assert_eq!(wb.sheet_names()[0], "Before-After");
@@ -242,4 +245,37 @@ fn robot_programs_feed_the_digital_model() {
         let cutting = column(&rows, "cutting");
         assert!(rows[1..].iter().filter(|r| r[cutting] == "TRUE").count() > 100, "{prog}");
     }
+}
+
+#[test]
+fn rewrite_scales_feeds_keeps_the_original_and_backs_up_in_place() {
+    let dir = scratch("rewrite");
+    for f in ["POCKET_MILL.src", "POCKET_MILL.dat"] {
+        std::fs::copy(root().join("samples/krl").join(f), dir.join(f)).unwrap();
+    }
+    let src = dir.join("POCKET_MILL.src");
+    let original = std::fs::read_to_string(&src).unwrap();
+    // No destination: refused, nothing written.
+    let o = robomach(&["rewrite", src.to_str().unwrap(), "--feed-scale", "0.8"]);
+    assert!(!o.status.success());
+    assert!(text(&o).1.contains("--in-place"), "{:?}", text(&o));
+    // Into a new directory: the .src with 0.8 x every $VEL.CP of a cutting motion, the .dat copied.
+    let out = dir.join("out");
+    let o = robomach(&["rewrite", src.to_str().unwrap(), "--feed-scale", "0.8", "-o", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let new = std::fs::read_to_string(out.join("POCKET_MILL.src")).unwrap();
+    assert!(new.contains("$VEL.CP=0.02") && !new.contains("$VEL.CP=0.025"), "{new}");
+    assert_eq!(
+        std::fs::read_to_string(out.join("POCKET_MILL.dat")).unwrap(),
+        std::fs::read_to_string(dir.join("POCKET_MILL.dat")).unwrap()
+    );
+    assert_eq!(std::fs::read_to_string(&src).unwrap(), original);
+    // In place: the backup holds the original.
+    let o = robomach(&["rewrite", src.to_str().unwrap(), "--feed-mm-min", "900", "--in-place"]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert_eq!(std::fs::read_to_string(dir.join("POCKET_MILL.src.bak")).unwrap(), original);
+    assert!(std::fs::read_to_string(&src).unwrap().contains("$VEL.CP=0.015"));
+    // Bad input: a clear error.
+    let o = robomach(&["rewrite", src.to_str().unwrap(), "--motions", "9-2", "--feed-scale", "2", "-o", out.to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).1.contains("--motions"), "{:?}", text(&o));
 }

@@ -164,8 +164,9 @@ pub fn optimize(job_path: &Path, out: Option<&Path>, progress: bool) -> Result<S
     let o = crate::optimize::optimize(&job, progress).map_err(|e| e.to_string())?;
     let dir = out.map(Path::to_path_buf).unwrap_or_else(|| job.output_dir.clone());
     let stem = job_path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "robomach".into());
-    let files = crate::optimize::write_optimize_outputs(&job, &o, &dir, &stem).map_err(|e| e.to_string())?;
-    Ok(format!("{}\n{}{}", job.title, crate::optimize::before_after_text(&o), outputs_text(&files)))
+    let w = crate::optimize::write_optimize_outputs(&job, &o, &dir, &stem).map_err(|e| e.to_string())?;
+    let notes: String = w.notes.iter().map(|n| format!("note: {n}\n")).collect();
+    Ok(format!("{}\n{}{notes}{}", job.title, crate::optimize::before_after_text(&o), outputs_text(&w.files)))
 }
 
 /// `robomach rewrite`: offline NC edits (feeds, placement, pages) through the dialect writers.

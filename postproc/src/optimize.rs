@@ -9,6 +9,7 @@
 use crate::atomic_write::{save_workbook_atomic, write_atomic_bytes};
 use crate::excel_interchange::{DEFAULT_JOINT_NAMES, InterchangeTable, write_interchange};
 use crate::job::Job;
+use crate::program_rewrite::{FeedEditSettings, TARGET_EDITS_UNSUPPORTED, write_plan_programs};
 use crate::progress::DelayedProgress;
 use crate::simulate::{JobToolpath, RunError, Simulation, build_toolpath, simulate_toolpath};
 use robomach::cell::Cell;
@@ -294,8 +295,20 @@ pub fn plan_interchange(points: &[ClPoint], p: &Plan) -> InterchangeTable {
     t
 }
 
-/// Write the optimization outputs into `dir`; returns the files written.
-pub fn write_optimize_outputs(job: &Job, o: &Optimization, dir: &Path, stem: &str) -> Result<Vec<PathBuf>, RunError> {
+/// What [`write_optimize_outputs`] wrote.
+#[derive(Debug, Clone, Default)]
+pub struct OptimizeOutputs {
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// What could not be written in the program's own dialect, and why.
+    pub notes: Vec<String>,
+}
+
+/// Write the optimization outputs into `dir`: the before/after table, the re-placed setup, the
+/// scheduled program in its own dialect where it is a dialect program
+/// ([`write_plan_programs`], into `<stem>-scheduled/`), else as G-code, the compensated
+/// toolpath as G-code, the Excel interchange and the workbook.
+pub fn write_optimize_outputs(job: &Job, o: &Optimization, dir: &Path, stem: &str) -> Result<OptimizeOutputs, RunError> {
     std::fs::create_dir_all(dir).map_err(|e| RunError(format!("{}: cannot create the output directory: {e}", dir.display())))?;
     let io = |p: &Path, e: std::io::Error| RunError(format!("{}: {e}", p.display()));
     let mut files = Vec::new();
@@ -326,15 +339,35 @@ pub fn write_optimize_outputs(job: &Job, o: &Optimization, dir: &Path, stem: &st
     let p = dir.join(format!("{stem}-setup.toml"));
     write_atomic_bytes(&p, setup.as_bytes()).map_err(|e| io(&p, e))?;
     files.push(p);
-    // Scheduled (and compensated) programs: G-code fallback, and the Excel interchange.
-    let p = dir.join(format!("{stem}-scheduled.nc"));
-    write_atomic_bytes(
-        &p,
-        toolpath_gcode(&format!("{}: feed-scheduled by robomach", job.title), &o.points, &o.ours.feed).as_bytes(),
+    // Scheduled programs in their own dialects (feeds and the new placement); the G-code
+    // toolpath writer for the operations that cannot be (and for the compensated toolpath).
+    let mut notes = Vec::new();
+    let programs = write_plan_programs(
+        job,
+        &o.points,
+        &o.ours.feed,
+        &o.ours.cell,
+        &dir.join(format!("{stem}-scheduled")),
+        &FeedEditSettings::default(),
     )
-    .map_err(|e| io(&p, e))?;
-    files.push(p);
+    .map_err(RunError)?;
+    for (_, written) in &programs.written {
+        files.extend(written.iter().map(|w| w.path.clone()));
+    }
+    notes.extend(programs.notes.iter().cloned());
+    if programs.written.is_empty() || !programs.not_rewritten.is_empty() {
+        let p = dir.join(format!("{stem}-scheduled.nc"));
+        write_atomic_bytes(
+            &p,
+            toolpath_gcode(&format!("{}: feed-scheduled by robomach", job.title), &o.points, &o.ours.feed).as_bytes(),
+        )
+        .map_err(|e| io(&p, e))?;
+        files.push(p);
+    }
     if let Some(c) = &o.compensation {
+        if !programs.written.is_empty() {
+            notes.push(format!("compensated program: {TARGET_EDITS_UNSUPPORTED}"));
+        }
         let p = dir.join(format!("{stem}-compensated.nc"));
         let feeds: Vec<f64> = c.points.iter().map(|p| p.feed).collect();
         write_atomic_bytes(
@@ -354,7 +387,7 @@ pub fn write_optimize_outputs(job: &Job, o: &Optimization, dir: &Path, stem: &st
     write_optimize_workbook(&mut wb, o).map_err(|e| RunError(format!("{}: {e}", p.display())))?;
     save_workbook_atomic(&p, &mut wb).map_err(|e| RunError(e.to_string()))?;
     files.push(p);
-    Ok(files)
+    Ok(OptimizeOutputs { files, notes })
 }
 
 fn write_optimize_workbook(wb: &mut Workbook, o: &Optimization) -> Result<(), rust_xlsxwriter::XlsxError> {

@@ -310,6 +310,144 @@ pub fn write_rewritten(
     Ok(out)
 }
 
+/// The programs of a plan written in their own dialects.
+#[derive(Debug, Clone, Default)]
+pub struct PlanPrograms {
+    /// Per rewritten operation (index in the job): the files written.
+    pub written: Vec<(usize, Vec<WrittenFile>)>,
+    /// Operations whose program could not be written in its dialect (the caller writes the
+    /// G-code fallback for them).
+    pub not_rewritten: Vec<usize>,
+    /// What was assumed or left out, per operation.
+    pub notes: Vec<String>,
+}
+
+/// The schedule's feeds on a program's own points: the feed of each point's segment is the
+/// job feed at the segment's middle (by path length along the operation). The job's toolpath
+/// and the program's are the same path (checked: the positions at equal path length agree to
+/// `tolerance` [m]); `None` if they do not.
+fn feeds_on_program_points(
+    program_points: &[ClPoint],
+    job_points: &[ClPoint],
+    job_feeds: &[f64],
+    tolerance: f64,
+) -> Option<Vec<f64>> {
+    if program_points.len() == job_points.len()
+        && program_points.iter().zip(job_points).all(|(a, b)| (a.position - b.position).norm() <= 1e-9 && a.motion == b.motion)
+    {
+        return Some(job_feeds.to_vec());
+    }
+    // The readers may start at different points (the G-code toolpath reader starts at the
+    // origin, the motion model at the first target): align the path lengths at the program's
+    // first point.
+    let first = program_points.first()?;
+    let j0 = job_points.iter().position(|q| (q.position - first.position).norm() <= tolerance)?;
+    let offset = job_points[j0].arc_length - first.arc_length;
+    let end = |p: &[ClPoint]| p.last().map_or(0.0, |q| q.arc_length);
+    if (end(program_points) + offset - end(job_points)).abs() > tolerance {
+        return None;
+    }
+    let mut out = Vec::with_capacity(program_points.len());
+    for (k, p) in program_points.iter().enumerate() {
+        let s = offset + if k == 0 { 0.0 } else { 0.5 * (program_points[k - 1].arc_length + p.arc_length) };
+        let j = job_points.partition_point(|q| q.arc_length < s).min(job_points.len().saturating_sub(1));
+        let q = job_points.get(j)?;
+        // The job point ends the segment holding s: p lies on it, at most one segment away.
+        let step = if j > 0 { q.arc_length - job_points[j - 1].arc_length } else { 0.0 };
+        if (p.position - q.position).norm() > step + (p.arc_length + offset - q.arc_length).abs() + tolerance {
+            return None;
+        }
+        out.push(job_feeds[j]);
+    }
+    Some(out)
+}
+
+/// Write the programs of a plan (per-point `feeds` on the job's toolpath `points`, the plan's
+/// `cell`) in their own dialects: feed edits from the schedule ([`feed_edits`]) and the
+/// placement edit from the job's cell to `cell`, into `dir` (one sub-directory `op<N>` per
+/// operation when the job has several). An operation whose program is not a dialect program
+/// (Excel interchange), whose toolpath differs from the dialect reader's, or whose writer
+/// rejects the edits is listed in [`PlanPrograms::not_rewritten`] with a note. A placement the
+/// writer rejects is left out (with a note) and the feeds are still written.
+pub fn write_plan_programs(
+    job: &crate::job::Job,
+    points: &[ClPoint],
+    feeds: &[f64],
+    cell: &Cell,
+    dir: &Path,
+    settings: &FeedEditSettings,
+) -> Result<PlanPrograms, String> {
+    let mut out = PlanPrograms::default();
+    let chain = robomach::kinematics::Chain::new(&job.robot);
+    let ctx = ToolpathContext { chain: &chain, tcp: job.cell.tcp_frame(), part_in_base: job.cell.part_in_base() };
+    let placement = placement_edit(&job.cell, cell);
+    for (i, op) in job.operations.iter().enumerate() {
+        let name = op.program.display();
+        if crate::nc::registry::dialect_for(&op.program).is_none() {
+            out.not_rewritten.push(i);
+            continue;
+        }
+        let program = match crate::nc::registry::read_program(&op.program, &job.nc_options) {
+            Ok(p) => p,
+            Err(e) => {
+                out.notes.push(format!("{name}: not rewritten: {e}"));
+                out.not_rewritten.push(i);
+                continue;
+            }
+        };
+        let range = points
+            .iter()
+            .position(|p| p.operation == i)
+            .map(|a| a..a + points[a..].iter().take_while(|p| p.operation == i).count());
+        let Some(range) = range else {
+            out.not_rewritten.push(i);
+            continue;
+        };
+        let mapped = program_points(&program, &ctx, job.chord_tolerance, job.sample_spacing, i).ok().and_then(|mine| {
+            Some((
+                feeds_on_program_points(&mine, &points[range.clone()], &feeds[range.clone()], 10.0 * job.chord_tolerance + 1e-6)?,
+                mine,
+            ))
+        });
+        let Some((program_feeds, mine)) = mapped else {
+            out.notes.push(format!(
+                "{name}: the dialect reader's toolpath differs from the job's: the scheduled program is written as G-code"
+            ));
+            out.not_rewritten.push(i);
+            continue;
+        };
+        let mut edits = ProgramEdits { feeds: feed_edits(&mine, &program_feeds, settings)?, placement, max_lines_per_file: None };
+        let files = match rewrite_program(&program, &edits, &job.nc_options) {
+            Ok(f) => f,
+            Err(e) if edits.placement.is_some() => {
+                edits.placement = None;
+                match rewrite_program(&program, &edits, &job.nc_options) {
+                    Ok(f) => {
+                        out.notes.push(format!(
+                            "{name}: the new placement is not written into the program ({e}): set it up from the setup file"
+                        ));
+                        f
+                    }
+                    Err(e) => {
+                        out.notes.push(format!("{name}: not rewritten in its dialect: {e}"));
+                        out.not_rewritten.push(i);
+                        continue;
+                    }
+                }
+            }
+            Err(e) => {
+                out.notes.push(format!("{name}: not rewritten in its dialect: {e}"));
+                out.not_rewritten.push(i);
+                continue;
+            }
+        };
+        let target = if job.operations.len() > 1 { dir.join(format!("op{}", i + 1)) } else { dir.to_path_buf() };
+        std::fs::create_dir_all(&target).map_err(|e| format!("{}: cannot create the output directory: {e}", target.display()))?;
+        out.written.push((i, write_rewritten(&program, &files, Destination::Output(&target))?));
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
 mod tests {
@@ -430,5 +568,112 @@ mod tests {
         // Unchanged files are not rewritten in place.
         assert!(write_rewritten(&again, &again.files, Destination::InPlace).unwrap().is_empty());
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A job over one sample program in the GP225 cell (2 mm sampling).
+    fn plan_job(dir: &Path, program: &Path) -> crate::job::Job {
+        let toml = format!(
+            "tolerance_mm = 0.2\n[path]\nsample_spacing_mm = 2\n[[operation]]\nprogram = \"{}\"\naxial_depth_mm = 8\nradial_depth_mm = 2\nmode = \"climb\"\nspindle_rpm = 11000\n",
+            program.display()
+        );
+        let no_urdf =
+            |_: &Path, _: Option<&str>, _: Option<[f64; 6]>| -> Result<robomach::robot::Robot, String> { Err("no URDF".into()) };
+        crate::job::Job::from_toml(&toml, &dir.join("job.toml"), dir, &no_urdf).unwrap()
+    }
+
+    /// The time-optimal schedule of `job` with the tolerance at 70 % of the initial largest
+    /// period-mean deviation, so that it binds somewhere.
+    fn schedule(job: &crate::job::Job, tp: &crate::simulate::JobToolpath) -> (Vec<f64>, f64) {
+        use robomach::quasi_static::{DeviationModel, deviations, poses_along_path};
+        let model = DeviationModel::new(&job.robot, &job.cell).unwrap();
+        let poses = poses_along_path(&model, &tp.points, &job.path);
+        let before = deviations(&model, &tp.points, &poses, &tp.operations, &|_, _| {});
+        let dmax = before.iter().filter(|d| d.cutting).map(|d| d.deviation_base.mean.norm()).fold(0.0, f64::max);
+        let upper = 0.7 * dmax;
+        let speeds: [f64; 6] = std::array::from_fn(|i| job.robot.joints[i].max_speed);
+        let s = robomach::feed_schedule::linear_schedule(
+            &model,
+            &tp.points,
+            &poses,
+            &tp.operations,
+            upper,
+            robomach::deviation::ToleranceMetric::PeriodMean,
+            &job.optimize.limits,
+            &speeds,
+        );
+        (s.feed, upper)
+    }
+
+    /// The feed of the re-read program's segment holding each original segment's middle.
+    fn reread_feeds(points: &[ClPoint], reread: &[ClPoint]) -> Vec<f64> {
+        (1..points.len())
+            .map(|k| {
+                let s = 0.5 * (points[k - 1].arc_length + points[k].arc_length);
+                reread[reread.partition_point(|q| q.arc_length < s).min(reread.len() - 1)].feed
+            })
+            .collect()
+    }
+
+    /// The scheduled program written in its dialect, re-read and re-simulated, runs the
+    /// schedule: exact edits (no merging) give the schedule's feed on every segment within the
+    /// file's number formatting and the same predicted deviations; the default edits (5 mm
+    /// segments, 1 % steps) never run faster than the schedule.
+    #[test]
+    fn scheduled_programs_reread_and_resimulated_give_the_schedule() {
+        use robomach::quasi_static::{DeviationModel, deviations, poses_along_path};
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../samples");
+        // INFORM V= with one decimal (0.1 mm/s); G-code F to a relative 1e-4.
+        for (program, resolution) in
+            [(root.join("inform/POCKET.JBI"), 0.05e-3 + 1e-9), (root.join("gcode/bracket-finish.nc"), 0.0)]
+        {
+            let dir = scratch(&format!("plan-{}", program.file_stem().unwrap().to_string_lossy()));
+            let job = plan_job(&dir, &program);
+            let tp = crate::simulate::build_toolpath(&job).unwrap();
+            let (feeds, upper) = schedule(&job, &tp);
+            let changed = tp.points.iter().zip(&feeds).filter(|(p, f)| (p.feed - **f).abs() > 1e-6).count();
+            assert!(changed > 10, "{}: the schedule changes feeds ({changed})", program.display());
+            for (settings, exact) in
+                [(FeedEditSettings { min_segment_length: 0.0, feed_resolution: 0.0 }, true), (FeedEditSettings::default(), false)]
+            {
+                let out = dir.join(if exact { "exact" } else { "merged" });
+                let w = write_plan_programs(&job, &tp.points, &feeds, &job.cell, &out, &settings).unwrap();
+                assert!(w.not_rewritten.is_empty(), "{}: {:?}", program.display(), w.notes);
+                let main = out.join(program.file_name().unwrap());
+                let job2 = plan_job(&dir, &main);
+                let tp2 = crate::simulate::build_toolpath(&job2).unwrap();
+                let got = reread_feeds(&tp.points, &tp2.points);
+                for k in 1..tp.points.len() {
+                    if tp.points[k].kind != MotionKind::Feed {
+                        continue;
+                    }
+                    let (want, have) = (feeds[k], got[k - 1]);
+                    let tol = resolution + 2e-4 * want;
+                    if exact {
+                        assert!(
+                            (have - want).abs() <= tol,
+                            "{}: point {k}: written {have} vs schedule {want}",
+                            program.display()
+                        );
+                    } else {
+                        assert!(have <= want + tol, "{}: point {k}: written {have} above the schedule {want}", program.display());
+                    }
+                }
+                if exact {
+                    // Re-simulated: the deviations of the scheduled plan, within the feed rounding.
+                    let model = DeviationModel::new(&job.robot, &job.cell).unwrap();
+                    let scheduled: Vec<ClPoint> = tp.points.iter().zip(&feeds).map(|(p, &f)| ClPoint { feed: f, ..*p }).collect();
+                    let poses = poses_along_path(&model, &scheduled, &job.path);
+                    let planned = deviations(&model, &scheduled, &poses, &tp.operations, &|_, _| {});
+                    let sim = crate::simulate::simulate_toolpath(&job2, &job2.cell, &tp2, false).unwrap();
+                    let max = |d: &[robomach::deviation::PointDeviation]| {
+                        d.iter().filter(|d| d.cutting).map(|d| d.deviation_base.mean.norm()).fold(0.0, f64::max)
+                    };
+                    let (a, b) = (max(&planned), max(&sim.points));
+                    assert!((a - b).abs() <= 5e-3 * a, "{}: max |d| planned {a} vs re-simulated {b}", program.display());
+                    assert!(b <= upper * 1.005, "{}: {b} vs tolerance {upper}", program.display());
+                }
+            }
+            let _ = std::fs::remove_dir_all(&dir);
+        }
     }
 }
