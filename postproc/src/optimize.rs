@@ -486,12 +486,19 @@ mod tests {
         Job::from_toml(&toml, &dir.join("case2.toml"), dir, &no_urdf).unwrap()
     }
 
-    /// What holds with data.md's Al 7075 coefficients: Eq. 17 lowers the violating clusters
-    /// (time grows) and never makes more points violate; it does NOT halve them as published,
-    /// because the edge forces (K_te a_p = 277 N), which no feed change removes, dominate the
-    /// peak deviation here. The printed figures go into the issue notes.
+    /// Case 2 with data.md's Al 7075 coefficients, the faithful reading of Eq. 17
+    /// (digital-model.md 6.3: one pass, clusters above the upper tolerance scaled by
+    /// F_max_desired / F_max_applied with the peak y force and the Eq. 15 y stiffness) on the
+    /// period-peak deviation. What holds: Eq. 17 lowers the violating clusters, time grows, no
+    /// more points violate. It does NOT halve them as published (298 -> 288 at +29 % on the
+    /// first table position): Eq. 17 assumes force proportional to feed, but here the edge
+    /// forces (K_te a_p = 277 N per tooth, 38 % of the peak tangential force) do not scale with
+    /// the feed, so one pass removes only a part of the excess. Our linear schedule, which
+    /// models F = F_edge + f_z F_cut, removes every violation a feed can remove: each point
+    /// still above the tolerance is one where even the tool's minimum feed per tooth violates
+    /// it (the edge forces alone deflect the tool beyond 1.5 mm at the peak).
     #[test]
-    fn case2_published_schedule_lowers_feeds_and_violations_do_not_grow() {
+    fn case2_published_schedule_lowers_feeds_and_the_linear_schedule_removes_what_a_feed_can() {
         let dir = std::env::temp_dir().join(format!("robomach-case2-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         for table in ["2100, 0, 650", "2450, 0, 400"] {
@@ -514,13 +521,119 @@ mod tests {
                 }
             }
             let after = plan(&job, "eq17", job.cell, &tp, sched.feed).unwrap();
-            assert!(after.summary.above_tolerance <= initial.summary.above_tolerance);
             assert!(after.summary.above_tolerance < initial.summary.above_tolerance, "some violations are removed");
             assert!(after.process_time > initial.process_time, "time grows");
+            // Our schedule: fewer violations than Eq. 17, and only where no feed helps.
+            let poses = poses_along_path(&model, &tp.points, &job.path);
+            let max_speed: [f64; 6] = std::array::from_fn(|i| job.robot.joints[i].max_speed);
+            let lin =
+                linear_schedule(&model, &tp.points, &poses, &tp.operations, s.upper, job.tolerance_metric, &s.limits, &max_speed);
+            let ours = plan(&job, "linear", job.cell, &tp, lin.feed.clone()).unwrap();
+            assert!(ours.summary.above_tolerance < after.summary.above_tolerance);
+            for (d, why) in ours.simulation.points.iter().zip(&lin.limited_by) {
+                if d.cutting && d.magnitude(job.tolerance_metric) > s.upper {
+                    assert_eq!(*why, robomach::feed_schedule::FeedLimit::ToolMinimum, "a violation a lower feed could remove");
+                }
+            }
             eprintln!(
-                "table {table}: above {} -> {}, time {:.2} -> {:.2} s",
-                initial.summary.above_tolerance, after.summary.above_tolerance, initial.process_time, after.process_time
+                "case 2, table {table}: above tolerance {} -> Eq. 17 {} (time {:.2} -> {:.2} s), linear {} ({:.2} s)",
+                initial.summary.above_tolerance,
+                after.summary.above_tolerance,
+                initial.process_time,
+                after.process_time,
+                ours.summary.above_tolerance,
+                ours.process_time
             );
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Other readings of Eq. 17 on case 2: repeated on the re-simulated deviations (up to six
+    /// passes) with the peak, or one pass with the period-mean deviation. Neither halves the
+    /// violations: repeated passes never add violations but cost far more time (peak: 298 ->
+    /// 242 at +186 % after six passes); with the period mean nothing violates 1.5 mm at all
+    /// (max 0.97 / 1.26 mm), so Eq. 17 only raises feeds (+50 % clusters below 0.75 mm).
+    #[test]
+    #[ignore = "24 quasi-static runs (about a minute in debug); the figures are in the optimize notes of issue 4"]
+    fn case2_other_readings_of_eq17_do_not_halve_either() {
+        let dir = std::env::temp_dir().join(format!("robomach-case2x-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for metric in ["peak", "mean"] {
+            for table in ["2100, 0, 650", "2450, 0, 400"] {
+                let mut job = case2_job(&dir, table);
+                job.tolerance_metric = if metric == "peak" {
+                    robomach::deviation::ToleranceMetric::PeriodPeak
+                } else {
+                    robomach::deviation::ToleranceMetric::PeriodMean
+                };
+                let tp = build_toolpath(&job).unwrap();
+                let nominal: Vec<f64> = tp.points.iter().map(|p| p.feed).collect();
+                let initial = plan(&job, "initial", job.cell, &tp, nominal.clone()).unwrap();
+                let model = DeviationModel::new(&job.robot, &job.cell).unwrap();
+                let s = &job.optimize;
+                let settings =
+                    PublishedSettings { upper: s.upper, lower: s.lower, classes: s.clusters, metric: job.tolerance_metric };
+                let mut feed = nominal.clone();
+                let mut dev = initial.simulation.points.clone();
+                for it in 1..=6 {
+                    let pts: Vec<ClPoint> = tp.points.iter().zip(&feed).map(|(p, &f)| ClPoint { feed: f, ..*p }).collect();
+                    let sched = published_schedule(&model, &pts, &dev, &tp.operations, &settings, &s.limits);
+                    feed = sched.feed;
+                    let after = plan(&job, "eq17", job.cell, &tp, feed.clone()).unwrap();
+                    let dmax = after
+                        .simulation
+                        .points
+                        .iter()
+                        .filter(|d| d.cutting)
+                        .map(|d| d.magnitude(job.tolerance_metric))
+                        .fold(0.0, f64::max);
+                    eprintln!(
+                        "{metric} table {table} iteration {it}: above {} -> {}, time {:.2} -> {:.2} s (+{:.0} %), max |d| {:.3} -> {:.3} mm",
+                        initial.summary.above_tolerance,
+                        after.summary.above_tolerance,
+                        initial.process_time,
+                        after.process_time,
+                        100.0 * (after.process_time / initial.process_time - 1.0),
+                        initial
+                            .simulation
+                            .points
+                            .iter()
+                            .filter(|d| d.cutting)
+                            .map(|d| d.magnitude(job.tolerance_metric))
+                            .fold(0.0, f64::max)
+                            * 1e3,
+                        dmax * 1e3
+                    );
+                    assert!(
+                        after.summary.above_tolerance * 2 > initial.summary.above_tolerance
+                            || initial.summary.above_tolerance == 0
+                    );
+                    if metric == "mean" {
+                        assert_eq!(after.summary.above_tolerance, 0);
+                        assert!(after.process_time <= initial.process_time);
+                    } else {
+                        assert!(after.process_time > initial.process_time);
+                    }
+                    dev = after.simulation.points;
+                }
+                let poses = poses_along_path(&model, &tp.points, &job.path);
+                let max_speed: [f64; 6] = std::array::from_fn(|i| job.robot.joints[i].max_speed);
+                let lin = linear_schedule(
+                    &model,
+                    &tp.points,
+                    &poses,
+                    &tp.operations,
+                    s.upper,
+                    job.tolerance_metric,
+                    &s.limits,
+                    &max_speed,
+                );
+                let ours = plan(&job, "linear", job.cell, &tp, lin.feed).unwrap();
+                eprintln!(
+                    "{metric} table {table} linear: above {} -> {}, time {:.2} -> {:.2} s",
+                    initial.summary.above_tolerance, ours.summary.above_tolerance, initial.process_time, ours.process_time
+                );
+            }
         }
         let _ = std::fs::remove_dir_all(&dir);
     }
