@@ -279,3 +279,30 @@ fn rewrite_scales_feeds_keeps_the_original_and_backs_up_in_place() {
     let o = robomach(&["rewrite", src.to_str().unwrap(), "--motions", "9-2", "--feed-scale", "2", "-o", out.to_str().unwrap()]);
     assert!(!o.status.success() && text(&o).1.contains("--motions"), "{:?}", text(&o));
 }
+
+#[test]
+fn optimize_writes_an_inform_program_in_its_dialect() {
+    let dir = scratch("optimize-inform");
+    let program = root().join("samples/inform/POCKET.JBI");
+    let job = dir.join("pocket.toml");
+    std::fs::write(
+        &job,
+        format!(
+            "tolerance_mm = 0.1\n[path]\nsample_spacing_mm = 4\n[[operation]]\nprogram = \"{}\"\naxial_depth_mm = 8\nradial_depth_mm = 2\nspindle_rpm = 11000\n\
+             [optimize]\ncoarse_steps = [2, 2, 2, 1]\ntool_spin_range_deg = [0, 0]\ncompensate = false\n",
+            program.display()
+        ),
+    )
+    .unwrap();
+    let o = robomach(&["optimize", job.to_str().unwrap(), "--out", dir.to_str().unwrap()]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    let written = dir.join("pocket-scheduled/POCKET.JBI");
+    let new = std::fs::read_to_string(&written).unwrap_or_else(|e| panic!("{e}\n{stdout}"));
+    let old = std::fs::read_to_string(&program).unwrap();
+    assert_ne!(new, old, "the feeds changed");
+    assert!(new.starts_with("/JOB\r\n//NAME POCKET\r\n"), "the job's own layout and line ends");
+    let p = robomach_postproc::nc::registry::read_program(&written, &Default::default()).unwrap();
+    assert!(p.motions.len() >= 20);
+    assert!(!dir.join("pocket-scheduled.nc").exists(), "{stdout}");
+}
