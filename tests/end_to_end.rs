@@ -69,7 +69,10 @@ fn simulate_sample_job_and_urdf_robot_agree() {
     assert!(stdout.contains("warning") && stdout.contains("G54"), "reader warnings are shown: {stdout}");
     let preset = csv(&out.join("bracket-deviation-points.csv"));
     // The same job with the robot loaded from the URDF sample gives the same deviations.
-    let urdf_job = std::fs::read_to_string(&job).unwrap().replace("preset = \"gp225\"", "urdf = \"../robots/gp225.urdf\"\nstiffness = [8.8525e5, 1.9915e6, 1.9944e6, 1.6663e5, 3.0243e5, 4.85e3]");
+    let urdf_job = std::fs::read_to_string(&job).unwrap().replace(
+        "preset = \"gp225\"",
+        "urdf = \"../robots/gp225.urdf\"\nstiffness = [8.8525e5, 1.9915e6, 1.9944e6, 1.6663e5, 3.0243e5, 4.85e3]",
+    );
     let urdf_path = root().join("samples/jobs").join(format!("bracket-urdf-{}.toml", std::process::id()));
     std::fs::write(&urdf_path, urdf_job).unwrap();
     let out2 = scratch("bracket-urdf");
@@ -103,14 +106,16 @@ fn stiffness_command_prints_the_oracle() {
 fn bad_inputs_are_clear_errors_not_panics() {
     let dir = scratch("bad");
     let job = dir.join("job.toml");
-    std::fs::write(&job, "[[operation]]\nprogram = \"p.nc\"\naxial_depth_mm = 5\nradial_dept_mm = 1\nspindle_rpm = 9000\n").unwrap();
+    std::fs::write(&job, "[[operation]]\nprogram = \"p.nc\"\naxial_depth_mm = 5\nradial_dept_mm = 1\nspindle_rpm = 9000\n")
+        .unwrap();
     let o = robomach(&["simulate", job.to_str().unwrap()]);
     let (_, stderr) = text(&o);
     assert!(!o.status.success());
     assert!(stderr.contains("job.toml:4:1") && stderr.contains("radial_dept_mm"), "{stderr}");
     assert!(!stderr.contains("panicked"));
     // A bad program line: file:line:col of the G-code.
-    std::fs::write(&job, "[[operation]]\nprogram = \"p.nc\"\naxial_depth_mm = 5\nradial_depth_mm = 1\nspindle_rpm = 9000\n").unwrap();
+    std::fs::write(&job, "[[operation]]\nprogram = \"p.nc\"\naxial_depth_mm = 5\nradial_depth_mm = 1\nspindle_rpm = 9000\n")
+        .unwrap();
     std::fs::write(dir.join("p.nc"), "G21 G90\nG1 X10 Y5 F1000\nG1 X1 Y\n").unwrap();
     let o = robomach(&["simulate", job.to_str().unwrap()]);
     let (_, stderr) = text(&o);
@@ -130,7 +135,11 @@ fn excel_interchange_rows_are_simulated() {
     let dir = scratch("interchange");
     // Two rows at the data.md oracle pose: no force, then the Eq. 15 force in the base.
     let q = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
-    let t = InterchangeTable { time: vec![0.0, 0.01], q: vec![q, q], force: vec![Vector3::zeros(), Vector3::new(-100.0, -100.0, 100.0)] };
+    let t = InterchangeTable {
+        time: vec![0.0, 0.01],
+        q: vec![q, q],
+        force: vec![Vector3::zeros(), Vector3::new(-100.0, -100.0, 100.0)],
+    };
     write_interchange(&dir.join("process.xlsx"), &t, &["S", "L", "U", "R", "B", "T"]).unwrap();
     std::fs::write(dir.join("job.toml"), "[tool]\nlength_mm = 300\n[[operation]]\nprogram = \"process.xlsx\"\naxial_depth_mm = 5\nradial_depth_mm = 1\nspindle_rpm = 9000\n").unwrap();
     let o = robomach(&["simulate", dir.join("job.toml").to_str().unwrap(), "--out", dir.to_str().unwrap()]);
@@ -172,10 +181,13 @@ fn optimize_writes_setup_programs_and_a_before_after_table() {
     assert!(ours <= initial + 1e-9, "{ours} vs {initial}");
     let setup = std::fs::read_to_string(out.join("bracket-setup.toml")).unwrap();
     assert!(setup.contains("[placement]") && setup.contains("rotation_deg"));
-    // The scheduled program is valid G-code for our own reader, with the same path.
-    let g = std::fs::read_to_string(out.join("bracket-scheduled.nc")).unwrap();
-    let p = robomach_postproc::gcode::parse_gcode(&g, "bracket-scheduled.nc", &Default::default()).unwrap();
-    assert!(p.vertices.len() > 100);
+    // The scheduled program is the job's G-code program rewritten in place of its feeds (and
+    // the new placement): readable by our reader, the same blocks outside the edits.
+    let g = std::fs::read_to_string(out.join("bracket-scheduled/bracket-finish.nc")).unwrap();
+    let p = robomach_postproc::gcode::parse_gcode(&g, "bracket-finish.nc", &Default::default()).unwrap();
+    assert!(p.vertices.len() > 10);
+    assert!(g.contains("O1001 (BRACKET FINISH - ROBOMACH SAMPLE)") && g.contains("N230 M30"), "{g}");
+    assert!(!out.join("bracket-scheduled.nc").exists(), "no G-code fallback when the program is rewritten in its dialect");
     assert!(out.join("bracket-compensated.nc").exists() && out.join("bracket-scheduled-interchange.xlsx").exists());
     let mut wb: Xlsx<_> = open_workbook(out.join("bracket-optimize.xlsx")).unwrap();
     assert_eq!(wb.sheet_names()[0], "Before-After");
@@ -185,7 +197,15 @@ fn optimize_writes_setup_programs_and_a_before_after_table() {
 #[test]
 fn stiffness_map_marks_unreachable_points() {
     let out = scratch("map");
-    let o = robomach(&["stiffness-map", "--box-mm", "-200,1400,-200,200,0,200", "--spacing-mm", "200", "--out", out.to_str().unwrap()]);
+    let o = robomach(&[
+        "stiffness-map",
+        "--box-mm",
+        "-200,1400,-200,200,0,200",
+        "--spacing-mm",
+        "200",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     let (stdout, stderr) = text(&o);
     assert!(o.status.success(), "{stdout}\n{stderr}");
     let rows = csv(&out.join("stiffness-map.csv"));
@@ -202,14 +222,87 @@ fn stiffness_map_marks_unreachable_points() {
 #[test]
 fn robot_programs_feed_the_digital_model() {
     let dir = scratch("robot-programs");
-    for (prog, stem) in [("inform/POCKET.JBI", "inform"), ("fanuc/POCKET_FINISH.LS", "fanuc"), ("apt/bracket-5axis.cl", "apt"), ("rapid/PocketMill.mod", "rapid"), ("krl/POCKET_MILL.src", "krl")] {
+    for (prog, stem) in [
+        ("inform/POCKET.JBI", "inform"),
+        ("fanuc/POCKET_FINISH.LS", "fanuc"),
+        ("apt/bracket-5axis.cl", "apt"),
+        ("rapid/PocketMill.mod", "rapid"),
+        ("krl/POCKET_MILL.src", "krl"),
+    ] {
         let job = dir.join(format!("{stem}.toml"));
         let program = root().join("samples").join(prog);
-        std::fs::write(&job, format!("[[operation]]\nprogram = \"{}\"\naxial_depth_mm = 5\nradial_depth_mm = 1\nspindle_rpm = 10000\n", program.display())).unwrap();
+        std::fs::write(
+            &job,
+            format!(
+                "[[operation]]\nprogram = \"{}\"\naxial_depth_mm = 5\nradial_depth_mm = 1\nspindle_rpm = 10000\n",
+                program.display()
+            ),
+        )
+        .unwrap();
         let o = robomach(&["simulate", job.to_str().unwrap(), "--out", dir.to_str().unwrap()]);
         assert!(o.status.success(), "{prog}: {:?}", text(&o));
         let rows = csv(&dir.join(format!("{stem}-deviation-points.csv")));
         let cutting = column(&rows, "cutting");
         assert!(rows[1..].iter().filter(|r| r[cutting] == "TRUE").count() > 100, "{prog}");
     }
+}
+
+#[test]
+fn rewrite_scales_feeds_keeps_the_original_and_backs_up_in_place() {
+    let dir = scratch("rewrite");
+    for f in ["POCKET_MILL.src", "POCKET_MILL.dat"] {
+        std::fs::copy(root().join("samples/krl").join(f), dir.join(f)).unwrap();
+    }
+    let src = dir.join("POCKET_MILL.src");
+    let original = std::fs::read_to_string(&src).unwrap();
+    // No destination: refused, nothing written.
+    let o = robomach(&["rewrite", src.to_str().unwrap(), "--feed-scale", "0.8"]);
+    assert!(!o.status.success());
+    assert!(text(&o).1.contains("--in-place"), "{:?}", text(&o));
+    // Into a new directory: the .src with 0.8 x every $VEL.CP of a cutting motion, the .dat copied.
+    let out = dir.join("out");
+    let o = robomach(&["rewrite", src.to_str().unwrap(), "--feed-scale", "0.8", "-o", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let new = std::fs::read_to_string(out.join("POCKET_MILL.src")).unwrap();
+    assert!(new.contains("$VEL.CP=0.02") && !new.contains("$VEL.CP=0.025"), "{new}");
+    assert_eq!(
+        std::fs::read_to_string(out.join("POCKET_MILL.dat")).unwrap(),
+        std::fs::read_to_string(dir.join("POCKET_MILL.dat")).unwrap()
+    );
+    assert_eq!(std::fs::read_to_string(&src).unwrap(), original);
+    // In place: the backup holds the original.
+    let o = robomach(&["rewrite", src.to_str().unwrap(), "--feed-mm-min", "900", "--in-place"]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert_eq!(std::fs::read_to_string(dir.join("POCKET_MILL.src.bak")).unwrap(), original);
+    assert!(std::fs::read_to_string(&src).unwrap().contains("$VEL.CP=0.015"));
+    // Bad input: a clear error.
+    let o = robomach(&["rewrite", src.to_str().unwrap(), "--motions", "9-2", "--feed-scale", "2", "-o", out.to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).1.contains("--motions"), "{:?}", text(&o));
+}
+
+#[test]
+fn optimize_writes_an_inform_program_in_its_dialect() {
+    let dir = scratch("optimize-inform");
+    let program = root().join("samples/inform/POCKET.JBI");
+    let job = dir.join("pocket.toml");
+    std::fs::write(
+        &job,
+        format!(
+            "tolerance_mm = 0.1\n[path]\nsample_spacing_mm = 4\n[[operation]]\nprogram = \"{}\"\naxial_depth_mm = 8\nradial_depth_mm = 2\nspindle_rpm = 11000\n\
+             [optimize]\ncoarse_steps = [2, 2, 2, 1]\ntool_spin_range_deg = [0, 0]\ncompensate = false\n",
+            program.display()
+        ),
+    )
+    .unwrap();
+    let o = robomach(&["optimize", job.to_str().unwrap(), "--out", dir.to_str().unwrap()]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    let written = dir.join("pocket-scheduled/POCKET.JBI");
+    let new = std::fs::read_to_string(&written).unwrap_or_else(|e| panic!("{e}\n{stdout}"));
+    let old = std::fs::read_to_string(&program).unwrap();
+    assert_ne!(new, old, "the feeds changed");
+    assert!(new.starts_with("/JOB\r\n//NAME POCKET\r\n"), "the job's own layout and line ends");
+    let p = robomach_postproc::nc::registry::read_program(&written, &Default::default()).unwrap();
+    assert!(p.motions.len() >= 20);
+    assert!(!dir.join("pocket-scheduled.nc").exists(), "{stdout}");
 }

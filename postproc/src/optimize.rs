@@ -9,6 +9,7 @@
 use crate::atomic_write::{save_workbook_atomic, write_atomic_bytes};
 use crate::excel_interchange::{DEFAULT_JOINT_NAMES, InterchangeTable, write_interchange};
 use crate::job::Job;
+use crate::program_rewrite::{FeedEditSettings, TARGET_EDITS_UNSUPPORTED, write_plan_programs};
 use crate::progress::DelayedProgress;
 use crate::simulate::{JobToolpath, RunError, Simulation, build_toolpath, simulate_toolpath};
 use robomach::cell::Cell;
@@ -58,7 +59,10 @@ pub struct Optimization {
 }
 
 fn plan(job: &Job, name: &str, cell: Cell, toolpath: &JobToolpath, feed: Vec<f64>) -> Result<Plan, RunError> {
-    let scheduled = JobToolpath { points: toolpath.points.iter().zip(&feed).map(|(p, &f)| ClPoint { feed: f, ..*p }).collect(), ..toolpath.clone() };
+    let scheduled = JobToolpath {
+        points: toolpath.points.iter().zip(&feed).map(|(p, &f)| ClPoint { feed: f, ..*p }).collect(),
+        ..toolpath.clone()
+    };
     let simulation = simulate_toolpath(job, &cell, &scheduled, false)?;
     let summary = summarize(&simulation.points, job.optimize.upper, job.tolerance_metric);
     let process_time = process_time(&toolpath.points, &feed);
@@ -74,7 +78,9 @@ pub fn optimize(job: &Job, show_progress: bool) -> Result<Optimization, RunError
     let toolpath = build_toolpath(job)?;
     let mut notes = toolpath.warnings.clone();
     if !toolpath.joint_series.is_empty() {
-        notes.push("Excel-interchange operations have fixed joint angles: they are predicted but not re-placed or scheduled.".into());
+        notes.push(
+            "Excel-interchange operations have fixed joint angles: they are predicted but not re-placed or scheduled.".into(),
+        );
     }
     let points = toolpath.points.clone();
     if points.is_empty() {
@@ -84,7 +90,14 @@ pub fn optimize(job: &Job, show_progress: bool) -> Result<Optimization, RunError
     let initial = plan(job, "initial", job.cell, &toolpath, nominal.clone())?;
     let s = &job.optimize;
     let objective = if s.objective_max { Objective::Max } else { Objective::Mean };
-    let problem = PlacementProblem { robot: &job.robot, cell: &job.cell, points: &points, operations: &toolpath.operations, path: &job.path, metric: job.tolerance_metric };
+    let problem = PlacementProblem {
+        robot: &job.robot,
+        cell: &job.cell,
+        points: &points,
+        operations: &toolpath.operations,
+        path: &job.path,
+        metric: job.tolerance_metric,
+    };
     let modes: Vec<Option<MillingMode>> = job.operations.iter().map(|o| Some(o.engagement.mode)).collect();
     let mode = |i: usize| modes.get(i).copied().flatten();
     let err = |e: robomach::robot::RobotError| RunError(format!("robot model: {e}"));
@@ -118,7 +131,8 @@ pub fn optimize(job: &Job, show_progress: bool) -> Result<Optimization, RunError
     if let Some(e) = &published_eval {
         starts.push(e.candidate);
     }
-    let ours_eval = optimize_placement(&problem, &s.bounds, objective, s.coarse, &starts, &|d, t| bar.update(d, t)).map_err(err)?;
+    let ours_eval =
+        optimize_placement(&problem, &s.bounds, objective, s.coarse, &starts, &|d, t| bar.update(d, t)).map_err(err)?;
     bar.finish();
     let Some(ours_eval) = ours_eval else {
         return Err(RunError(format!(
@@ -130,10 +144,13 @@ pub fn optimize(job: &Job, show_progress: bool) -> Result<Optimization, RunError
     let model = DeviationModel::new(&job.robot, &cell).map_err(err)?;
     let poses = poses_along_path(&model, &points, &job.path);
     let max_speed: [f64; 6] = std::array::from_fn(|i| job.robot.joints[i].max_speed);
-    let sched = linear_schedule(&model, &points, &poses, &toolpath.operations, s.upper, job.tolerance_metric, &limits, &max_speed);
+    let sched =
+        linear_schedule(&model, &points, &poses, &toolpath.operations, s.upper, job.tolerance_metric, &limits, &max_speed);
     let infeasible = sched.limited_by.iter().filter(|l| **l == robomach::feed_schedule::FeedLimit::ToolMinimum).count();
     if infeasible > 0 {
-        notes.push(format!("{infeasible} points stay above the tolerance even at the tool's minimum feed: the depths of cut must change there."));
+        notes.push(format!(
+            "{infeasible} points stay above the tolerance even at the tool's minimum feed: the depths of cut must change there."
+        ));
     }
     let ours = plan(job, "robomach (model placement, linear schedule)", cell, &toolpath, sched.feed.clone())?;
     let compensation = if s.compensate {
@@ -160,7 +177,10 @@ fn table_rows() -> Vec<TableRow> {
         ("mean deviation Y", "mm", |p| p.summary.base.mean_abs.y * 1e3),
         ("mean deviation Z", "mm", |p| p.summary.base.mean_abs.z * 1e3),
         ("max |d| (period mean)", "mm", |p| p.summary.base.max_norm * 1e3),
-        ("max |d| (period peak)", "mm", |p| p.simulation.points.iter().filter(|d| d.cutting).map(|d| d.peak_norm).filter(|v| v.is_finite()).fold(0.0, f64::max) * 1e3),
+        ("max |d| (period peak)", "mm", |p| {
+            p.simulation.points.iter().filter(|d| d.cutting).map(|d| d.peak_norm).filter(|v| v.is_finite()).fold(0.0, f64::max)
+                * 1e3
+        }),
         ("mean |d| (period mean)", "mm", |p| p.summary.base.mean_norm * 1e3),
     ]
 }
@@ -182,7 +202,8 @@ fn plans(o: &Optimization) -> Vec<&Plan> {
 /// The before/after table as text (what the CLI prints).
 pub fn before_after_text(o: &Optimization) -> String {
     let mut t = String::new();
-    let _ = writeln!(t, "{:<36} {:>12}  {:>12} {:>8}  {:>12} {:>8}", "", "initial", "published", "impr. %", "robomach", "impr. %");
+    let _ =
+        writeln!(t, "{:<36} {:>12}  {:>12} {:>8}  {:>12} {:>8}", "", "initial", "published", "impr. %", "robomach", "impr. %");
     for (name, unit, f) in table_rows() {
         let label = if unit.is_empty() { name.to_string() } else { format!("{name} [{unit}]") };
         let i = f(&o.initial);
@@ -203,7 +224,13 @@ pub fn before_after_text(o: &Optimization) -> String {
         );
     }
     if let Some(c) = &o.compensation {
-        let _ = writeln!(t, "compensation: {} iterations, converged {}, max residual {:.6} mm", c.iterations, c.converged, c.max_residual() * 1e3);
+        let _ = writeln!(
+            t,
+            "compensation: {} iterations, converged {}, max residual {:.6} mm",
+            c.iterations,
+            c.converged,
+            c.max_residual() * 1e3
+        );
     }
     for n in &o.notes {
         let _ = writeln!(t, "note: {n}");
@@ -217,12 +244,15 @@ pub fn toolpath_gcode(title: &str, points: &[ClPoint], feed: &[f64]) -> String {
     let mut g = String::with_capacity(points.len() * 40);
     let _ = writeln!(g, "%");
     // G-code comments do not nest: keep the title's own parentheses out of the comment.
-    let title: String = title.chars().map(|c| match c {
-        '(' => '[',
-        ')' => ']',
-        c if c.is_control() => ' ',
-        c => c,
-    }).collect();
+    let title: String = title
+        .chars()
+        .map(|c| match c {
+            '(' => '[',
+            ')' => ']',
+            c if c.is_control() => ' ',
+            c => c,
+        })
+        .collect();
     let _ = writeln!(g, "({title})");
     let _ = writeln!(g, "(written by robomach: one block per toolpath point, part frame, mm, feeds mm/min)");
     let _ = writeln!(g, "G21 G90 G94 G17");
@@ -265,8 +295,20 @@ pub fn plan_interchange(points: &[ClPoint], p: &Plan) -> InterchangeTable {
     t
 }
 
-/// Write the optimization outputs into `dir`; returns the files written.
-pub fn write_optimize_outputs(job: &Job, o: &Optimization, dir: &Path, stem: &str) -> Result<Vec<PathBuf>, RunError> {
+/// What [`write_optimize_outputs`] wrote.
+#[derive(Debug, Clone, Default)]
+pub struct OptimizeOutputs {
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// What could not be written in the program's own dialect, and why.
+    pub notes: Vec<String>,
+}
+
+/// Write the optimization outputs into `dir`: the before/after table, the re-placed setup, the
+/// scheduled program in its own dialect where it is a dialect program
+/// ([`write_plan_programs`], into `<stem>-scheduled/`), else as G-code, the compensated
+/// toolpath as G-code, the Excel interchange and the workbook.
+pub fn write_optimize_outputs(job: &Job, o: &Optimization, dir: &Path, stem: &str) -> Result<OptimizeOutputs, RunError> {
     std::fs::create_dir_all(dir).map_err(|e| RunError(format!("{}: cannot create the output directory: {e}", dir.display())))?;
     let io = |p: &Path, e: std::io::Error| RunError(format!("{}: {e}", p.display()));
     let mut files = Vec::new();
@@ -274,7 +316,10 @@ pub fn write_optimize_outputs(job: &Job, o: &Optimization, dir: &Path, stem: &st
     let mut csv = String::from("quantity,unit,initial,published,published improvement %,robomach,robomach improvement %\n");
     for (name, unit, f) in table_rows() {
         let i = f(&o.initial);
-        let (pv, pi) = o.published.as_ref().map_or((String::new(), String::new()), |p| (format!("{:.6}", f(p)), format!("{:.2}", improvement(i, f(p)))));
+        let (pv, pi) = o
+            .published
+            .as_ref()
+            .map_or((String::new(), String::new()), |p| (format!("{:.6}", f(p)), format!("{:.2}", improvement(i, f(p)))));
         let _ = writeln!(csv, "{name},{unit},{i:.6},{pv},{pi},{:.6},{:.2}", f(&o.ours), improvement(i, f(&o.ours)));
     }
     let p = dir.join(format!("{stem}-before-after.csv"));
@@ -294,15 +339,43 @@ pub fn write_optimize_outputs(job: &Job, o: &Optimization, dir: &Path, stem: &st
     let p = dir.join(format!("{stem}-setup.toml"));
     write_atomic_bytes(&p, setup.as_bytes()).map_err(|e| io(&p, e))?;
     files.push(p);
-    // Scheduled (and compensated) programs: G-code fallback, and the Excel interchange.
-    let p = dir.join(format!("{stem}-scheduled.nc"));
-    write_atomic_bytes(&p, toolpath_gcode(&format!("{}: feed-scheduled by robomach", job.title), &o.points, &o.ours.feed).as_bytes()).map_err(|e| io(&p, e))?;
-    files.push(p);
+    // Scheduled programs in their own dialects (feeds and the new placement); the G-code
+    // toolpath writer for the operations that cannot be (and for the compensated toolpath).
+    let mut notes = Vec::new();
+    let programs = write_plan_programs(
+        job,
+        &o.points,
+        &o.ours.feed,
+        &o.ours.cell,
+        &dir.join(format!("{stem}-scheduled")),
+        &FeedEditSettings::default(),
+    )
+    .map_err(RunError)?;
+    for (_, written) in &programs.written {
+        files.extend(written.iter().map(|w| w.path.clone()));
+    }
+    notes.extend(programs.notes.iter().cloned());
+    if programs.written.is_empty() || !programs.not_rewritten.is_empty() {
+        let p = dir.join(format!("{stem}-scheduled.nc"));
+        write_atomic_bytes(
+            &p,
+            toolpath_gcode(&format!("{}: feed-scheduled by robomach", job.title), &o.points, &o.ours.feed).as_bytes(),
+        )
+        .map_err(|e| io(&p, e))?;
+        files.push(p);
+    }
     if let Some(c) = &o.compensation {
+        if !programs.written.is_empty() {
+            notes.push(format!("compensated program: {TARGET_EDITS_UNSUPPORTED}"));
+        }
         let p = dir.join(format!("{stem}-compensated.nc"));
         let feeds: Vec<f64> = c.points.iter().map(|p| p.feed).collect();
-        write_atomic_bytes(&p, toolpath_gcode(&format!("{}: feed-scheduled and deflection-compensated by robomach", job.title), &c.points, &feeds).as_bytes())
-            .map_err(|e| io(&p, e))?;
+        write_atomic_bytes(
+            &p,
+            toolpath_gcode(&format!("{}: feed-scheduled and deflection-compensated by robomach", job.title), &c.points, &feeds)
+                .as_bytes(),
+        )
+        .map_err(|e| io(&p, e))?;
         files.push(p);
     }
     let p = dir.join(format!("{stem}-scheduled-interchange.xlsx"));
@@ -314,7 +387,7 @@ pub fn write_optimize_outputs(job: &Job, o: &Optimization, dir: &Path, stem: &st
     write_optimize_workbook(&mut wb, o).map_err(|e| RunError(format!("{}: {e}", p.display())))?;
     save_workbook_atomic(&p, &mut wb).map_err(|e| RunError(e.to_string()))?;
     files.push(p);
-    Ok(files)
+    Ok(OptimizeOutputs { files, notes })
 }
 
 fn write_optimize_workbook(wb: &mut Workbook, o: &Optimization) -> Result<(), rust_xlsxwriter::XlsxError> {
@@ -349,13 +422,25 @@ fn write_optimize_workbook(wb: &mut Workbook, o: &Optimization) -> Result<(), ru
         let row = r as u32 + 1;
         let pl = &p.cell.placement;
         ws.write_string(row, 0, &p.name)?;
-        for (c, v) in [pl.x * 1e3, pl.y * 1e3, pl.z * 1e3, pl.rotation.to_degrees(), p.cell.tool_spin.to_degrees()].iter().enumerate() {
+        for (c, v) in
+            [pl.x * 1e3, pl.y * 1e3, pl.z * 1e3, pl.rotation.to_degrees(), p.cell.tool_spin.to_degrees()].iter().enumerate()
+        {
             ws.write_number_with_format(row, c as u16 + 1, *v, &num)?;
         }
     }
     let ws = wb.add_worksheet_with_constant_memory()?;
     ws.set_name("Feeds")?;
-    let heads = ["index", "x part [mm]", "y part [mm]", "z part [mm]", "feed initial [mm/min]", "feed published [mm/min]", "feed robomach [mm/min]", "|d| initial [mm]", "|d| robomach [mm]"];
+    let heads = [
+        "index",
+        "x part [mm]",
+        "y part [mm]",
+        "z part [mm]",
+        "feed initial [mm/min]",
+        "feed published [mm/min]",
+        "feed robomach [mm/min]",
+        "|d| initial [mm]",
+        "|d| robomach [mm]",
+    ];
     for (c, h) in heads.iter().enumerate() {
         ws.write_string_with_format(0, c as u16, *h, &bold)?;
     }
@@ -396,16 +481,24 @@ mod tests {
              [[operation]]\nprogram = \"part.nc\"\naxial_depth_mm = 10\nradial_depth_mm = 1.5\nmode = \"climb\"\nspindle_rpm = 15915.494\nfeed_mm_min = 2500\n\
              [optimize]\nupper_tolerance_mm = 1.5\nlower_limit_mm = 0.75\ncoarse_steps = [3, 3, 4, 1]\ntool_spin_range_deg = [0, 0]\n"
         );
-        let no_urdf = |_: &Path, _: Option<&str>, _: Option<[f64; 6]>| -> Result<robomach::robot::Robot, String> { Err("no URDF".into()) };
+        let no_urdf =
+            |_: &Path, _: Option<&str>, _: Option<[f64; 6]>| -> Result<robomach::robot::Robot, String> { Err("no URDF".into()) };
         Job::from_toml(&toml, &dir.join("case2.toml"), dir, &no_urdf).unwrap()
     }
 
-    /// What holds with data.md's Al 7075 coefficients: Eq. 17 lowers the violating clusters
-    /// (time grows) and never makes more points violate; it does NOT halve them as published,
-    /// because the edge forces (K_te a_p = 277 N), which no feed change removes, dominate the
-    /// peak deviation here. The printed figures go into the issue notes.
+    /// Case 2 with data.md's Al 7075 coefficients, the faithful reading of Eq. 17
+    /// (digital-model.md 6.3: one pass, clusters above the upper tolerance scaled by
+    /// F_max_desired / F_max_applied with the peak y force and the Eq. 15 y stiffness) on the
+    /// period-peak deviation. What holds: Eq. 17 lowers the violating clusters, time grows, no
+    /// more points violate. It does NOT halve them as published (298 -> 288 at +29 % on the
+    /// first table position): Eq. 17 assumes force proportional to feed, but here the edge
+    /// forces (K_te a_p = 277 N per tooth, 38 % of the peak tangential force) do not scale with
+    /// the feed, so one pass removes only a part of the excess. Our linear schedule, which
+    /// models F = F_edge + f_z F_cut, removes every violation a feed can remove: each point
+    /// still above the tolerance is one where even the tool's minimum feed per tooth violates
+    /// it (the edge forces alone deflect the tool beyond 1.5 mm at the peak).
     #[test]
-    fn case2_published_schedule_lowers_feeds_and_violations_do_not_grow() {
+    fn case2_published_schedule_lowers_feeds_and_the_linear_schedule_removes_what_a_feed_can() {
         let dir = std::env::temp_dir().join(format!("robomach-case2-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         for table in ["2100, 0, 650", "2450, 0, 400"] {
@@ -428,13 +521,119 @@ mod tests {
                 }
             }
             let after = plan(&job, "eq17", job.cell, &tp, sched.feed).unwrap();
-            assert!(after.summary.above_tolerance <= initial.summary.above_tolerance);
             assert!(after.summary.above_tolerance < initial.summary.above_tolerance, "some violations are removed");
             assert!(after.process_time > initial.process_time, "time grows");
+            // Our schedule: fewer violations than Eq. 17, and only where no feed helps.
+            let poses = poses_along_path(&model, &tp.points, &job.path);
+            let max_speed: [f64; 6] = std::array::from_fn(|i| job.robot.joints[i].max_speed);
+            let lin =
+                linear_schedule(&model, &tp.points, &poses, &tp.operations, s.upper, job.tolerance_metric, &s.limits, &max_speed);
+            let ours = plan(&job, "linear", job.cell, &tp, lin.feed.clone()).unwrap();
+            assert!(ours.summary.above_tolerance < after.summary.above_tolerance);
+            for (d, why) in ours.simulation.points.iter().zip(&lin.limited_by) {
+                if d.cutting && d.magnitude(job.tolerance_metric) > s.upper {
+                    assert_eq!(*why, robomach::feed_schedule::FeedLimit::ToolMinimum, "a violation a lower feed could remove");
+                }
+            }
             eprintln!(
-                "table {table}: above {} -> {}, time {:.2} -> {:.2} s",
-                initial.summary.above_tolerance, after.summary.above_tolerance, initial.process_time, after.process_time
+                "case 2, table {table}: above tolerance {} -> Eq. 17 {} (time {:.2} -> {:.2} s), linear {} ({:.2} s)",
+                initial.summary.above_tolerance,
+                after.summary.above_tolerance,
+                initial.process_time,
+                after.process_time,
+                ours.summary.above_tolerance,
+                ours.process_time
             );
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Other readings of Eq. 17 on case 2: repeated on the re-simulated deviations (up to six
+    /// passes) with the peak, or one pass with the period-mean deviation. Neither halves the
+    /// violations: repeated passes never add violations but cost far more time (peak: 298 ->
+    /// 242 at +186 % after six passes); with the period mean nothing violates 1.5 mm at all
+    /// (max 0.97 / 1.26 mm), so Eq. 17 only raises feeds (+50 % clusters below 0.75 mm).
+    #[test]
+    #[ignore = "24 quasi-static runs (about a minute in debug); the figures are in the optimize notes of issue 4"]
+    fn case2_other_readings_of_eq17_do_not_halve_either() {
+        let dir = std::env::temp_dir().join(format!("robomach-case2x-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for metric in ["peak", "mean"] {
+            for table in ["2100, 0, 650", "2450, 0, 400"] {
+                let mut job = case2_job(&dir, table);
+                job.tolerance_metric = if metric == "peak" {
+                    robomach::deviation::ToleranceMetric::PeriodPeak
+                } else {
+                    robomach::deviation::ToleranceMetric::PeriodMean
+                };
+                let tp = build_toolpath(&job).unwrap();
+                let nominal: Vec<f64> = tp.points.iter().map(|p| p.feed).collect();
+                let initial = plan(&job, "initial", job.cell, &tp, nominal.clone()).unwrap();
+                let model = DeviationModel::new(&job.robot, &job.cell).unwrap();
+                let s = &job.optimize;
+                let settings =
+                    PublishedSettings { upper: s.upper, lower: s.lower, classes: s.clusters, metric: job.tolerance_metric };
+                let mut feed = nominal.clone();
+                let mut dev = initial.simulation.points.clone();
+                for it in 1..=6 {
+                    let pts: Vec<ClPoint> = tp.points.iter().zip(&feed).map(|(p, &f)| ClPoint { feed: f, ..*p }).collect();
+                    let sched = published_schedule(&model, &pts, &dev, &tp.operations, &settings, &s.limits);
+                    feed = sched.feed;
+                    let after = plan(&job, "eq17", job.cell, &tp, feed.clone()).unwrap();
+                    let dmax = after
+                        .simulation
+                        .points
+                        .iter()
+                        .filter(|d| d.cutting)
+                        .map(|d| d.magnitude(job.tolerance_metric))
+                        .fold(0.0, f64::max);
+                    eprintln!(
+                        "{metric} table {table} iteration {it}: above {} -> {}, time {:.2} -> {:.2} s (+{:.0} %), max |d| {:.3} -> {:.3} mm",
+                        initial.summary.above_tolerance,
+                        after.summary.above_tolerance,
+                        initial.process_time,
+                        after.process_time,
+                        100.0 * (after.process_time / initial.process_time - 1.0),
+                        initial
+                            .simulation
+                            .points
+                            .iter()
+                            .filter(|d| d.cutting)
+                            .map(|d| d.magnitude(job.tolerance_metric))
+                            .fold(0.0, f64::max)
+                            * 1e3,
+                        dmax * 1e3
+                    );
+                    assert!(
+                        after.summary.above_tolerance * 2 > initial.summary.above_tolerance
+                            || initial.summary.above_tolerance == 0
+                    );
+                    if metric == "mean" {
+                        assert_eq!(after.summary.above_tolerance, 0);
+                        assert!(after.process_time <= initial.process_time);
+                    } else {
+                        assert!(after.process_time > initial.process_time);
+                    }
+                    dev = after.simulation.points;
+                }
+                let poses = poses_along_path(&model, &tp.points, &job.path);
+                let max_speed: [f64; 6] = std::array::from_fn(|i| job.robot.joints[i].max_speed);
+                let lin = linear_schedule(
+                    &model,
+                    &tp.points,
+                    &poses,
+                    &tp.operations,
+                    s.upper,
+                    job.tolerance_metric,
+                    &s.limits,
+                    &max_speed,
+                );
+                let ours = plan(&job, "linear", job.cell, &tp, lin.feed).unwrap();
+                eprintln!(
+                    "{metric} table {table} linear: above {} -> {}, time {:.2} -> {:.2} s",
+                    initial.summary.above_tolerance, ours.summary.above_tolerance, initial.process_time, ours.process_time
+                );
+            }
         }
         let _ = std::fs::remove_dir_all(&dir);
     }
