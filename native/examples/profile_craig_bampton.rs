@@ -1,0 +1,88 @@
+//! Stage timers of the Craig-Bampton reduction of the ~100,000-DOF benchmark box tube, 20 modes
+//! (issue 6 performance): `cargo run --release -p robomach --example profile_craig_bampton`.
+//! Runs the same steps as [`robomach::craig_bampton::craig_bampton`] one by one and prints the
+//! thread CPU time of each (the machine may be shared: CPU time, not wall time, is the figure),
+//! then the whole `craig_bampton` call for comparison.
+
+use std::time::Instant;
+
+use faer::Par;
+use robomach::craig_bampton::{CraigBamptonOptions, LinkModel, craig_bampton, partition};
+use robomach::fe::{DofMap, assemble};
+use robomach::sparse_eigen::{EigenOptions, ModeSelection, ShiftedPencil, solve_with_pencil, sparse_times_dense};
+
+/// CPU time of this thread [s] (Linux /proc/thread-self/schedstat; wall clock elsewhere).
+fn cpu_s() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
+        .map_or_else(
+            || std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64()),
+            |ns| ns * 1e-9,
+        )
+}
+
+struct Stopwatch {
+    cpu: f64,
+    wall: Instant,
+}
+
+impl Stopwatch {
+    fn start() -> Self {
+        Stopwatch { cpu: cpu_s(), wall: Instant::now() }
+    }
+    fn lap(&mut self, what: &str) {
+        let (c, w) = (cpu_s(), Instant::now());
+        println!("{what:<44} {:8.3} s CPU {:8.3} s wall", c - self.cpu, (w - self.wall).as_secs_f64());
+        self.cpu = c;
+        self.wall = w;
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut sw = Stopwatch::start();
+    let link = LinkModel::benchmark_box_tube_100k()?;
+    sw.lap("mesh (not part of the reduction)");
+    let map = DofMap::new(&link.mesh, &link.interfaces, &[])?;
+    sw.lap("DofMap");
+    let (k, m) = assemble(&link.mesh, &map)?;
+    sw.lap("assemble K, M");
+    let nb = map.n_boundary;
+    let (k_ii, k_ib, _) = partition(&k, nb)?;
+    let (m_ii, _, _) = partition(&m, nb)?;
+    sw.lap("partition");
+    println!("  n = {}, interior {}, nnz(K) = {}", map.n_equations, k_ii.nrows(), k.val().len());
+    let pencil = ShiftedPencil::new(&k_ii, &m_ii)?;
+    sw.lap("pencil: union pattern + symbolic (AMD)");
+    let fac = pencil.factor(0.0, Par::Seq)?;
+    sw.lap("numeric LDL' of K_ii");
+    let mut psi = -&k_ib;
+    fac.solve_in_place(psi.as_mut());
+    sw.lap("constraint modes (12 RHS)");
+    let mut x = faer::Mat::<f64>::ones(k_ii.nrows(), 1);
+    for _ in 0..20 {
+        fac.solve_in_place(x.as_mut());
+    }
+    sw.lap("20 single-RHS solves (Lanczos unit cost)");
+    let eo = EigenOptions { selection: ModeSelection::Lowest(20), shift: 0.0, ..EigenOptions::default() };
+    let pairs = solve_with_pencil(&pencil, &k_ii, &m_ii, &eo, Some(&fac))?;
+    sw.lap(&format!("Lanczos (basis {})", pairs.basis_size));
+    let phi = pairs.vectors;
+    let _kp = sparse_times_dense(k_ii.as_ref(), psi.as_ref());
+    let _mp = sparse_times_dense(m_ii.as_ref(), psi.as_ref());
+    let _kf = sparse_times_dense(k_ii.as_ref(), phi.as_ref());
+    let _mf = sparse_times_dense(m_ii.as_ref(), phi.as_ref());
+    sw.lap("sparse x dense products (Psi, Phi)");
+    let t0 = Instant::now();
+    let c0 = cpu_s();
+    let se = craig_bampton(&link, &CraigBamptonOptions { max_modes: 20, ..Default::default() })?;
+    println!(
+        "{:<44} {:8.3} s CPU {:8.3} s wall  (f1 = {:.3} Hz, f20 = {:.3} Hz)",
+        "craig_bampton (whole)",
+        cpu_s() - c0,
+        t0.elapsed().as_secs_f64(),
+        se.modal_frequencies_hz.first().copied().unwrap_or(f64::NAN),
+        se.modal_frequencies_hz.last().copied().unwrap_or(f64::NAN)
+    );
+    Ok(())
+}
