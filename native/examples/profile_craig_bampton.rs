@@ -45,6 +45,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     sw.lap("mesh (not part of the reduction)");
     let map = DofMap::new(&link.mesh, &link.interfaces, &[])?;
     sw.lap("DofMap");
+    let mut acc = 0.0;
+    for e in 0..link.mesh.elements.len() {
+        let (ke, _, _) = link.mesh.element_matrices(e)?;
+        acc += ke[0];
+    }
+    sw.lap(&format!("  element matrices alone ({} elements, {acc:.1e})", link.mesh.elements.len()));
     let (k, m) = assemble(&link.mesh, &map)?;
     sw.lap("assemble K, M");
     let nb = map.n_boundary;
@@ -54,6 +60,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("  n = {}, interior {}, nnz(K) = {}", map.n_equations, k_ii.nrows(), k.val().len());
     let pencil = ShiftedPencil::new(&k_ii, &m_ii)?;
     sw.lap("pencil: union pattern + symbolic (AMD)");
+    println!("  nnz(L) = {}", pencil.factor_nnz());
     let fac = pencil.factor(0.0, Par::Seq)?;
     sw.lap("numeric LDL' of K_ii");
     let mut psi = -&k_ib;

@@ -17,7 +17,7 @@
 
 use std::fmt;
 
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::SparseColMat;
 use faer::{Mat, Par};
 use nalgebra::{DMatrix, Matrix3, Matrix6};
 use serde::{Deserialize, Serialize};
@@ -152,28 +152,38 @@ pub struct Superelement {
 /// A_bb dense).
 pub fn partition(a: &SparseMatrix, nb: usize) -> Result<(SparseMatrix, Mat<f64>, Mat<f64>), CbError> {
     let n = a.nrows();
-    if nb > n {
-        return Err(CbError::Invalid(format!("{nb} boundary DOFs in a {n}-DOF model")));
+    if nb > n || a.ncols() != n {
+        return Err(CbError::Invalid(format!("{nb} boundary DOFs in a {}x{} model", a.nrows(), a.ncols())));
     }
     let ni = n - nb;
-    let mut trip = Vec::new();
     let mut ib = Mat::zeros(ni, nb);
     let mut bb = Mat::zeros(nb, nb);
     let s = a.symbolic();
+    let mut col_ptr = Vec::with_capacity(ni + 1);
+    let mut row_idx = Vec::new();
+    let mut val = Vec::new();
+    col_ptr.push(0);
     for j in 0..n {
         for p in s.col_range(j) {
             let i = s.row_idx()[p];
             let v = a.val()[p];
             match (i >= nb, j >= nb) {
-                (true, true) => trip.push(Triplet::new(i - nb, j - nb, v)),
+                (true, true) => {
+                    row_idx.push(i - nb);
+                    val.push(v);
+                }
                 (true, false) => ib[(i - nb, j)] += v,
                 (false, false) => bb[(i, j)] += v,
                 (false, true) => {}
             }
         }
+        if j >= nb {
+            col_ptr.push(row_idx.len());
+        }
     }
-    let ii = SparseColMat::try_new_from_triplets(ni, ni, &trip).map_err(|e| CbError::Invalid(format!("{e:?}")))?;
-    Ok((ii, ib, bb))
+    // the columns keep the (valid, duplicate-free) row order of `a`
+    let sym = faer::sparse::SymbolicSparseColMat::new_unsorted_checked(ni, ni, col_ptr, None, row_idx);
+    Ok((SparseColMat::new(sym, val), ib, bb))
 }
 
 fn to_nalgebra(a: &Mat<f64>) -> DMatrix<f64> {
@@ -226,16 +236,19 @@ pub fn craig_bampton(link: &LinkModel, opts: &CraigBamptonOptions) -> Result<Sup
     };
     let nm = lambda.len();
     // reduced matrices, T' A T block by block
-    let k_ii_psi = sparse_times_dense(k_ii.as_ref(), psi.as_ref());
-    let m_ii_psi = sparse_times_dense(m_ii.as_ref(), psi.as_ref());
-    let k_ii_phi = sparse_times_dense(k_ii.as_ref(), phi.as_ref());
-    let m_ii_phi = sparse_times_dense(m_ii.as_ref(), phi.as_ref());
-    let kbb: Mat<f64> = &k_bb + k_ib.transpose() * &psi + psi.transpose() * &k_ib + psi.transpose() * &k_ii_psi;
-    let mbb: Mat<f64> = &m_bb + m_ib.transpose() * &psi + psi.transpose() * &m_ib + psi.transpose() * &m_ii_psi;
-    let kbm: Mat<f64> = k_ib.transpose() * &phi + psi.transpose() * &k_ii_phi;
-    let mbm: Mat<f64> = m_ib.transpose() * &phi + psi.transpose() * &m_ii_phi;
-    let kmm: Mat<f64> = phi.transpose() * &k_ii_phi;
-    let mmm: Mat<f64> = phi.transpose() * &m_ii_phi;
+    // one pass over K_ii and one over M_ii for [Psi, Phi]
+    let nbm = nb + nm;
+    let psi_phi = Mat::<f64>::from_fn(n - nb, nbm, |r, c| if c < nb { psi[(r, c)] } else { phi[(r, c - nb)] });
+    let k_pp = sparse_times_dense(k_ii.as_ref(), psi_phi.as_ref());
+    let m_pp = sparse_times_dense(m_ii.as_ref(), psi_phi.as_ref());
+    let (k_ii_psi, k_ii_phi) = (k_pp.as_ref().subcols(0, nb), k_pp.as_ref().subcols(nb, nm));
+    let (m_ii_psi, m_ii_phi) = (m_pp.as_ref().subcols(0, nb), m_pp.as_ref().subcols(nb, nm));
+    let kbb: Mat<f64> = &k_bb + k_ib.transpose() * &psi + psi.transpose() * &k_ib + psi.transpose() * k_ii_psi;
+    let mbb: Mat<f64> = &m_bb + m_ib.transpose() * &psi + psi.transpose() * &m_ib + psi.transpose() * m_ii_psi;
+    let kbm: Mat<f64> = k_ib.transpose() * &phi + psi.transpose() * k_ii_phi;
+    let mbm: Mat<f64> = m_ib.transpose() * &phi + psi.transpose() * m_ii_phi;
+    let kmm: Mat<f64> = phi.transpose() * k_ii_phi;
+    let mmm: Mat<f64> = phi.transpose() * m_ii_phi;
     let nr = nb + nm;
     let mut kr = DMatrix::zeros(nr, nr);
     let mut mr = DMatrix::zeros(nr, nr);

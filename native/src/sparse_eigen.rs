@@ -1,13 +1,15 @@
 //! # Sparse symmetric generalized eigen-solver `K phi = w^2 M phi` (digital-model.md Eq. 7)
 //!
-//! Shift-invert Lanczos with full reorthogonalization in the M inner product (Ericsson & Ruhe,
-//! *Math. Comp.* 35 (1980) 1251-1268; Grimes, Lewis & Simon, *SIAM J. Matrix Anal. Appl.* 15 (1994)
-//! 228-272): the operator `S = (K - sigma M)^-1 M` is M-symmetric, its eigenvalues
+//! Shift-invert block Lanczos with full reorthogonalization in the M inner product (Ericsson &
+//! Ruhe, *Math. Comp.* 35 (1980) 1251-1268; Grimes, Lewis & Simon, *SIAM J. Matrix Anal. Appl.* 15
+//! (1994) 228-272): the operator `S = (K - sigma M)^-1 M` is M-symmetric, its eigenvalues
 //! `theta = 1 / (lambda - sigma)` make the eigenvalues `lambda = w^2` [rad^2/s^2] closest to the shift
-//! `sigma` dominant, and the Lanczos recurrence `S q_j = beta_{j-1} q_{j-1} + alpha_j q_j + beta_j q_{j+1}`
-//! (Ericsson & Ruhe Eq. 3.1) builds an M-orthonormal basis Q with `Q' M S Q = T` tridiagonal. Ritz
-//! pairs `lambda = sigma + 1/theta_i`, `phi = Q s_i`; the Ritz residual bound `|beta_m s_{m,i}|`
-//! (Ericsson & Ruhe Eq. 3.5) stops the iteration, then every returned pair is checked on the
+//! `sigma` dominant, and the block recurrence `S Q_j = Q_{j-1} B_{j-1}' + Q_j A_j + Q_{j+1} B_j`
+//! (Grimes et al. Eq. 2.1; blocks of p columns, p = 1 is the Ericsson & Ruhe recurrence) builds an
+//! M-orthonormal basis Q with `Q' M S Q = T` block tridiagonal. One multi-RHS solve per block
+//! reads the factor once for p vectors, which is where the time goes on large meshes. Ritz pairs
+//! `lambda = sigma + 1/theta_i`, `phi = Q s_i`; the Ritz residual `||B_m s_{m,i}||` (the last block
+//! of s_i, Grimes et al. Eq. 2.4) stops the iteration, then every returned pair is checked on the
 //! original pencil (see [`EigenPairs::residuals`]).
 //!
 //! `K - sigma M` is factorized by faer's sparse `L D L'` (supernodal or simplicial, AMD ordering).
@@ -27,7 +29,7 @@ use faer::sparse::linalg::cholesky::{
     supernodal::SupernodalLdltRef,
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Conj, Mat, MatMut, Par, Side};
+use faer::{Accum, Conj, Mat, MatMut, Par, Side};
 use nalgebra::{DMatrix, SymmetricEigen};
 
 use crate::fe::SparseMatrix;
@@ -91,7 +93,7 @@ pub struct EigenOptions {
     pub shift: f64,
     /// Tolerance on the relative residual of every returned pair (default 1e-8).
     pub tolerance: f64,
-    /// Maximum Lanczos basis size (default: 0 = automatic, `max(4 n_wanted + 40, 80)`).
+    /// Maximum Lanczos basis size (default: 0 = automatic, `max(6 n_wanted + 40, 80)`).
     pub max_basis: usize,
     /// Problems with at most this many DOFs use the dense solver [`dense_generalized_eigen`]
     /// (default 0: always Lanczos).
@@ -157,32 +159,38 @@ pub fn spmv(a: SparseColMatRef<'_, usize, f64>, x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// Y = A X (dense result) for a CSC matrix and a dense matrix.
+/// Y = A X (dense result) for a CSC matrix and a dense matrix: one pass over A, the k columns of
+/// X handled together per nonzero (X and Y held row-major meanwhile).
 pub fn sparse_times_dense(a: SparseColMatRef<'_, usize, f64>, x: faer::MatRef<'_, f64>) -> Mat<f64> {
-    let mut y = Mat::zeros(a.nrows(), x.ncols());
-    let cp = a.symbolic().col_ptr();
+    let (nr, nc, k) = (a.nrows(), a.ncols(), x.ncols());
+    let kp = k.div_ceil(4) * 4; // row stride, a multiple of 4 for the fixed-width inner loop
+    let mut xt = vec![0.0; nc * kp];
+    for c in 0..k {
+        for (j, v) in x.col(c).iter().enumerate() {
+            xt[j * kp + c] = *v;
+        }
+    }
+    let mut yt = vec![0.0; nr * kp];
     let ri = a.symbolic().row_idx();
     let val = a.val();
-    for c in 0..x.ncols() {
-        for j in 0..a.ncols() {
-            let xj = x[(j, c)];
-            if xj == 0.0 {
-                continue;
-            }
-            for p in cp[j]..cp[j + 1] {
-                y[(ri[p], c)] += val[p] * xj;
+    for j in 0..nc {
+        let xj = &xt[j * kp..(j + 1) * kp];
+        for p in a.symbolic().col_range(j) {
+            let v = val[p];
+            let i = ri[p];
+            for (y, x) in yt[i * kp..(i + 1) * kp].chunks_exact_mut(4).zip(xj.chunks_exact(4)) {
+                y[0] += v * x[0];
+                y[1] += v * x[1];
+                y[2] += v * x[2];
+                y[3] += v * x[3];
             }
         }
     }
-    y
+    Mat::from_fn(nr, k, |i, c| yt[i * kp + c])
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
-    y.iter_mut().zip(x).for_each(|(y, x)| *y += a * x);
 }
 
 /// The pencil `K - sigma M` with the symbolic Cholesky analysis of the union (lower) pattern of K
@@ -225,8 +233,25 @@ impl ShiftedPencil {
         let mut k_src = Vec::new();
         let mut m_src = Vec::new();
         col_ptr.push(0);
+        let same_pattern = k.symbolic().col_ptr() == m.symbolic().col_ptr()
+            && k.symbolic().row_idx() == m.symbolic().row_idx()
+            && k.symbolic().col_nnz().is_none()
+            && m.symbolic().col_nnz().is_none();
         let mut entries: Vec<(usize, usize, usize)> = Vec::new();
         for j in 0..n {
+            if same_pattern {
+                // K and M assembled on one pattern (the usual case): the lower triangle directly
+                let s = k.symbolic();
+                let mut col: Vec<(usize, usize)> = s.col_range(j).map(|p| (s.row_idx()[p], p)).filter(|&(i, _)| i >= j).collect();
+                col.sort_unstable_by_key(|e| e.0);
+                for (i, p) in col {
+                    row_idx.push(i);
+                    k_src.push(p);
+                    m_src.push(p);
+                }
+                col_ptr.push(row_idx.len());
+                continue;
+            }
             entries.clear();
             for (mat, is_k) in [(k, true), (m, false)] {
                 let s = mat.symbolic();
@@ -275,6 +300,11 @@ impl ShiftedPencil {
     /// Dimension n.
     pub fn dim(&self) -> usize {
         self.n
+    }
+
+    /// Number of stored entries of the factor L (fill-in included).
+    pub fn factor_nnz(&self) -> usize {
+        self.symbolic.len_val()
     }
 
     /// Numeric `L D L'` factorization of `K - sigma M` (no pivoting; fails when a pivot is zero
@@ -415,16 +445,13 @@ fn dense_selected(k: &SparseMatrix, m: &SparseMatrix, opts: &EigenOptions) -> Re
 }
 
 fn residuals(k: &SparseMatrix, m: &SparseMatrix, lambda: &[f64], v: &Mat<f64>, sigma: f64) -> Vec<f64> {
-    let n = k.nrows();
-    let mut kx = vec![0.0; n];
-    let mut mx = vec![0.0; n];
+    let kv = sparse_times_dense(k.as_ref(), v.as_ref());
+    let mv = sparse_times_dense(m.as_ref(), v.as_ref());
     (0..lambda.len())
         .map(|c| {
-            let x: Vec<f64> = (0..n).map(|r| v[(r, c)]).collect();
-            spmv(k.as_ref(), &x, &mut kx);
-            spmv(m.as_ref(), &x, &mut mx);
-            let num: f64 = kx.iter().zip(&mx).map(|(a, b)| (a - lambda[c] * b).powi(2)).sum::<f64>().sqrt();
-            let den: f64 = kx.iter().zip(&mx).map(|(a, b)| (a - sigma * b).powi(2)).sum::<f64>().sqrt();
+            let (kx, mx) = (kv.col(c), mv.col(c));
+            let num: f64 = kx.iter().zip(mx.iter()).map(|(a, b)| (a - lambda[c] * b).powi(2)).sum::<f64>().sqrt();
+            let den: f64 = kx.iter().zip(mx.iter()).map(|(a, b)| (a - sigma * b).powi(2)).sum::<f64>().sqrt();
             if den > 0.0 {
                 num / den
             } else if num == 0.0 {
@@ -484,87 +511,69 @@ pub fn solve_with_pencil(
     if want == 0 {
         return Ok(EigenPairs { eigenvalues: vec![], vectors: Mat::zeros(n, 0), residuals: vec![], shift: sigma, basis_size: 0 });
     }
-    let max_basis = if opts.max_basis == 0 { (4 * want + 40).max(80) } else { opts.max_basis }.min(n);
-    let ritz_tol = (opts.tolerance * 1e-2).max(1e-14);
+    let max_basis = if opts.max_basis == 0 { (6 * want + 40).max(80) } else { opts.max_basis }.min(n);
+    let ritz_tol = (opts.tolerance * 1e-3).max(1e-14);
+    let p = lanczos_block_size(want).min(max_basis);
 
     let mut seed = opts.seed;
-    let mut q: Vec<Vec<f64>> = Vec::with_capacity(max_basis);
-    let mut mq: Vec<Vec<f64>> = Vec::with_capacity(max_basis);
-    let mut alpha: Vec<f64> = Vec::new();
-    let mut beta: Vec<f64> = Vec::new();
-    let mut mw = vec![0.0; n];
-
-    // start vector in the range of S
-    let mut w = random_vector(n, &mut seed);
-    spmv(m.as_ref(), &w, &mut mw);
-    fac.solve_vec(&mut mw);
-    w.copy_from_slice(&mw);
-    let start = |w: &mut [f64], q: &[Vec<f64>], mq: &[Vec<f64>], mw: &mut [f64]| -> bool {
-        for _ in 0..2 {
-            for i in 0..q.len() {
-                let c = dot(&mq[i], w);
-                axpy(w, -c, &q[i]);
-            }
-        }
-        spmv(m.as_ref(), w, mw);
-        let b = dot(w, mw).max(0.0).sqrt();
-        if b > 0.0 && b.is_finite() {
-            w.iter_mut().for_each(|v| *v /= b);
-            mw.iter_mut().for_each(|v| *v /= b);
-            true
-        } else {
-            false
-        }
-    };
-    if !start(&mut w, &q, &mq, &mut mw) {
-        return Err(EigenError::Factorization("start vector vanished (M singular?)".into()));
-    }
-    q.push(w.clone());
-    mq.push(mw.clone());
+    let mut q = Mat::<f64>::zeros(n, max_basis);
+    let mut mq = Mat::<f64>::zeros(n, max_basis);
+    // H = Q' M S Q, filled block column by block column from the orthogonalization coefficients
+    let mut h = DMatrix::<f64>::zeros(max_basis, max_basis);
     let mut best_converged = 0;
-    let mut tnorm = 0.0f64;
+
+    // start block in the range of S: S applied to random vectors
+    let mut w = Mat::<f64>::zeros(n, p);
+    for c in 0..p {
+        w.col_mut(c).iter_mut().zip(random_vector(n, &mut seed)).for_each(|(d, s)| *d = s);
+    }
+    let mut w = sparse_times_dense(m.as_ref(), w.as_ref());
+    fac.solve_in_place(w.as_mut());
+    let start = extend_basis(q.as_ref().subcols(0, 0), mq.as_ref().subcols(0, 0), 0, &mut w, m, fac, &mut seed);
+    if start.valid == 0 {
+        return Err(EigenError::Factorization("start vectors vanished (M singular?)".into()));
+    }
+    let mut len = start.valid; // basis columns stored
+    q.as_mut().subcols_mut(0, len).copy_from(w.as_ref().subcols(0, len));
+    mq.as_mut().subcols_mut(0, len).copy_from(start.mw.as_ref().subcols(0, len));
+    let mut block = (0, len); // the newest block: its images S Q are not yet computed
+    let mut previous_start = 0; // first column of the block before it
     loop {
-        let j = q.len() - 1;
-        let mut w = mq[j].clone();
-        fac.solve_vec(&mut w);
-        let mut a = dot(&mq[j], &w);
-        axpy(&mut w, -a, &q[j]);
-        if j > 0 {
-            axpy(&mut w, -beta[j - 1], &q[j - 1]);
-        }
-        for _ in 0..2 {
-            for i in 0..=j {
-                let c = dot(&mq[i], &w);
-                axpy(&mut w, -c, &q[i]);
-                if i == j {
-                    a += c;
-                }
+        let (b0, b1) = block;
+        let pb = b1 - b0;
+        // W = S Q_block, one multi-RHS solve
+        let mut w = mq.as_ref().subcols(b0, pb).to_owned();
+        fac.solve_in_place(w.as_mut());
+        let ext = extend_basis(q.as_ref().subcols(0, b1), mq.as_ref().subcols(0, b1), previous_start, &mut w, m, fac, &mut seed);
+        // S Q_block = Q C + W_new R (block Arnoldi relation; H symmetric in exact arithmetic)
+        for c in 0..pb {
+            for r in 0..b1 {
+                h[(r, b0 + c)] = ext.c[(r, c)];
             }
         }
-        alpha.push(a);
-        spmv(m.as_ref(), &w, &mut mw);
-        let mut b = dot(&w, &mw).max(0.0).sqrt();
-        tnorm = tnorm.max(a.abs() + b);
-        let exhausted = q.len() == max_basis;
-        let breakdown = b.is_nan() || b <= 1e-12 * tnorm;
-        if breakdown {
-            b = 0.0;
-        }
-        let m_now = q.len();
-        if m_now >= want && (m_now % 5 == 0 || exhausted || breakdown) {
-            // Ritz analysis
-            let mut t = DMatrix::zeros(m_now, m_now);
-            for i in 0..m_now {
-                t[(i, i)] = alpha[i];
-                if i + 1 < m_now {
-                    t[(i, i + 1)] = beta[i];
-                    t[(i + 1, i)] = beta[i];
-                }
+        let room = max_basis - len;
+        let added = ext.valid.min(room);
+        for c in 0..pb {
+            for r in 0..added {
+                h[(len + r, b0 + c)] = ext.r[(r, c)];
             }
-            let eig = SymmetricEigen::new(t);
+        }
+        let m_now = b1; // basis columns whose images are in H
+        let exhausted = added == 0;
+        if m_now >= want || exhausted {
+            // Ritz analysis of the symmetrized H
+            let hm = h.view((0, 0), (m_now, m_now));
+            let eig = SymmetricEigen::new((&hm + hm.transpose()) * 0.5);
             let mut order: Vec<usize> = (0..m_now).filter(|&i| eig.eigenvalues[i] > 0.0).collect();
             order.sort_by(|&x, &y| eig.eigenvalues[y].total_cmp(&eig.eigenvalues[x]));
-            let conv = |i: usize| (b * eig.eigenvectors[(m_now - 1, i)]).abs() <= ritz_tol * eig.eigenvalues[i].abs();
+            // Ritz residual || S y - theta y ||_M = || R s_block || (all pb rows of R, stored or not)
+            let resid = |i: usize| {
+                (0..pb)
+                    .map(|r| (0..pb).map(|c| ext.r[(r, c)] * eig.eigenvectors[(b0 + c, i)]).sum::<f64>().powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            };
+            let conv = |i: usize| resid(i) <= ritz_tol * eig.eigenvalues[i].abs();
             let lam = |i: usize| sigma + 1.0 / eig.eigenvalues[i];
             // wanted: the `want` largest positive thetas with lambda in [lo, hi]
             let wanted: Vec<usize> = order.iter().copied().filter(|&i| lam(i) >= lo && lam(i) <= hi).take(want).collect();
@@ -572,21 +581,21 @@ pub fn solve_with_pencil(
             best_converged = best_converged.max(n_conv);
             // in range mode without a Sturm count, also require a converged Ritz value beyond hi
             let beyond = !range_mode || expected_in_range.is_some() || order.iter().any(|&i| lam(i) > hi && conv(i));
-            let last = exhausted || (breakdown && m_now == n);
+            let last = exhausted;
             if (wanted.len() == want && n_conv == want && beyond) || (last && !wanted.is_empty() && n_conv == wanted.len()) {
-                let mut vectors = Mat::zeros(n, wanted.len());
-                let mut eigenvalues = Vec::with_capacity(wanted.len());
                 let mut ord = wanted.clone();
                 ord.sort_by(|&x, &y| lam(x).total_cmp(&lam(y)));
-                for (c, &i) in ord.iter().enumerate() {
-                    eigenvalues.push(lam(i));
-                    for (r, qr) in q.iter().enumerate() {
-                        let s = eig.eigenvectors[(r, i)];
-                        for p in 0..n {
-                            vectors[(p, c)] += s * qr[p];
-                        }
-                    }
-                }
+                let eigenvalues: Vec<f64> = ord.iter().map(|&i| lam(i)).collect();
+                let s = Mat::<f64>::from_fn(m_now, ord.len(), |r, c| eig.eigenvectors[(r, ord[c])]);
+                let mut vectors = Mat::<f64>::zeros(n, ord.len());
+                faer::linalg::matmul::matmul(
+                    vectors.as_mut(),
+                    Accum::Replace,
+                    q.as_ref().subcols(0, m_now),
+                    s.as_ref(),
+                    1.0,
+                    Par::Seq,
+                );
                 let res = residuals(k, m, &eigenvalues, &vectors, sigma);
                 let ok = res.iter().all(|r| *r <= opts.tolerance);
                 if ok || last {
@@ -603,27 +612,158 @@ pub fn solve_with_pencil(
                 return Err(EigenError::NotConverged { wanted: want, converged: best_converged, basis: m_now });
             }
         }
-        if exhausted {
-            return Err(EigenError::NotConverged { wanted: want, converged: best_converged, basis: q.len() });
-        }
-        beta.push(b);
-        if breakdown {
-            // invariant subspace found: continue with a fresh vector M-orthogonal to Q
-            let mut w2 = random_vector(n, &mut seed);
-            spmv(m.as_ref(), &w2, &mut mw);
-            fac.solve_vec(&mut mw);
-            w2.copy_from_slice(&mw);
-            if !start(&mut w2, &q, &mq, &mut mw) {
-                return Err(EigenError::NotConverged { wanted: want, converged: best_converged, basis: q.len() });
-            }
-            q.push(w2);
-        } else {
-            w.iter_mut().for_each(|v| *v /= b);
-            mw.iter_mut().for_each(|v| *v /= b);
-            q.push(w);
-        }
-        mq.push(mw.clone());
+        q.as_mut().subcols_mut(len, added).copy_from(w.as_ref().subcols(0, added));
+        mq.as_mut().subcols_mut(len, added).copy_from(ext.mw.as_ref().subcols(0, added));
+        previous_start = b0;
+        block = (len, len + added);
+        len += added;
     }
+}
+
+/// Block size of the Lanczos recurrence for `want` pairs: a multi-RHS solve with a few columns
+/// costs little more than a single one (the factor is read once), so blocks cut the solve time.
+fn lanczos_block_size(want: usize) -> usize {
+    want.div_ceil(4).clamp(1, 8)
+}
+
+/// Result of [`extend_basis`].
+struct BasisExtension {
+    /// Coefficients on the old basis `C = Q' M W` (both passes summed), `len(Q) x pb`.
+    c: Mat<f64>,
+    /// Upper triangular `R` with `W - Q C = W_new R` (zero diagonal for deflated columns).
+    r: Mat<f64>,
+    /// `M W_new`.
+    mw: Mat<f64>,
+    /// Number of leading valid (M-normalized) columns of `W_new`; fewer than pb only when the
+    /// whole space is spanned.
+    valid: usize,
+}
+
+/// M-orthonormalizes the block `w` (n x pb) against the M-orthonormal basis `q` (with `mq = M q`)
+/// and within itself: classical Gram-Schmidt against the columns `local_from..` of `q` (the last
+/// two blocks, which carry the recurrence coefficients), then against all of `q`, repeated while a
+/// pass removes much (Daniel, Gragg, Kaufman & Stewart, *Math. Comp.* 30 (1976) 772-795), then
+/// modified Gram-Schmidt twice within the block. A column
+/// that loses all but 1e-10 of its M-norm is (numerically) in the span already: it is replaced by
+/// a fresh vector in the range of S (`R` gets a zero diagonal there), as in block Lanczos with
+/// deflation (Grimes, Lewis & Simon 1994, section 3). `w` is overwritten by `W_new`.
+fn extend_basis(
+    q: faer::MatRef<'_, f64>,
+    mq: faer::MatRef<'_, f64>,
+    local_from: usize,
+    w: &mut Mat<f64>,
+    m: &SparseMatrix,
+    fac: &ShiftedFactor,
+    seed: &mut u64,
+) -> BasisExtension {
+    let (n, pb, len) = (w.nrows(), w.ncols(), q.ncols());
+    let mut c_total = Mat::<f64>::zeros(len, pb);
+    let mut mw;
+    if len > 0 {
+        // pass 1 against the last two blocks (the block three-term recurrence), pass 2 against all
+        let nl = len - local_from;
+        let (ql, mql) = (q.subcols(local_from, nl), mq.subcols(local_from, nl));
+        let mut c = Mat::<f64>::zeros(nl, pb);
+        faer::linalg::matmul::matmul(c.as_mut(), Accum::Replace, mql.transpose(), w.as_ref(), 1.0, Par::Seq);
+        faer::linalg::matmul::matmul(w.as_mut(), Accum::Add, ql, c.as_ref(), -1.0, Par::Seq);
+        c_total.as_mut().subrows_mut(local_from, nl).copy_from(&c);
+        let mut pass = 0;
+        loop {
+            let mut c = Mat::<f64>::zeros(len, pb);
+            faer::linalg::matmul::matmul(c.as_mut(), Accum::Replace, mq.transpose(), w.as_ref(), 1.0, Par::Seq);
+            faer::linalg::matmul::matmul(w.as_mut(), Accum::Add, q, c.as_ref(), -1.0, Par::Seq);
+            c_total += &c;
+            mw = sparse_times_dense(m.as_ref(), w.as_ref());
+            pass += 1;
+            // "twice is enough" (Parlett 1998, section 6.9): repeat when the pass removed more
+            // than half of a column's remaining M-norm
+            let again = (0..pb).any(|k| {
+                let removed: f64 = c.col(k).iter().map(|v| v * v).sum();
+                removed > 0.25 * (removed + dot_col(w.as_ref(), mw.as_ref(), k, k).max(0.0))
+            });
+            if !again || pass == 3 {
+                break;
+            }
+        }
+    } else {
+        mw = sparse_times_dense(m.as_ref(), w.as_ref());
+    }
+    let mut r = Mat::<f64>::zeros(pb, pb);
+    let mut valid = pb; // columns 0..valid are accepted; once the space is spanned, the rest are not
+    for k in 0..pb {
+        // M-norm of S q_k before any orthogonalization (Pythagoras over the removed parts)
+        let after_q = dot_col(w.as_ref(), mw.as_ref(), k, k).max(0.0);
+        let b0 = (after_q + (0..len).map(|l| c_total[(l, k)].powi(2)).sum::<f64>()).sqrt();
+        let accepted = valid.min(k);
+        for _ in 0..2 {
+            for l in 0..accepted {
+                let c = dot_col(mw.as_ref(), w.as_ref(), l, k);
+                r[(l, k)] += c;
+                axpy_col(w, l, k, -c);
+                axpy_col(&mut mw, l, k, -c);
+            }
+        }
+        if valid < k {
+            continue; // the basis already spans the whole space: nothing left of this column
+        }
+        let mut b = dot_col(w.as_ref(), mw.as_ref(), k, k).max(0.0).sqrt();
+        if b > 1e-10 * b0 && b < 1e-2 * after_q.sqrt() {
+            // heavy cancellation inside the block: refresh M w_k
+            recompute_m_col(m, w, &mut mw, k);
+            b = dot_col(w.as_ref(), mw.as_ref(), k, k).max(0.0).sqrt();
+        }
+        if b > 1e-10 * b0 && b.is_finite() {
+            r[(k, k)] = b;
+        } else {
+            // deflation: continue with a fresh vector in the range of S, M-orthogonal to all
+            let mut z = random_vector(n, seed);
+            let mut mz = vec![0.0; n];
+            spmv(m.as_ref(), &z, &mut mz);
+            fac.solve_vec(&mut mz);
+            z.copy_from_slice(&mz);
+            spmv(m.as_ref(), &z, &mut mz);
+            let z0 = dot(&z, &mz).max(0.0).sqrt();
+            w.col_mut(k).iter_mut().zip(&z).for_each(|(d, s)| *d = *s);
+            for _ in 0..2 {
+                for l in 0..len {
+                    let c: f64 = mq.col(l).iter().zip(w.col(k).iter()).map(|(a, b)| a * b).sum();
+                    w.col_mut(k).iter_mut().zip(q.col(l).iter()).for_each(|(d, s)| *d -= c * s);
+                }
+                for l in 0..k {
+                    let c = dot_col(mw.as_ref(), w.as_ref(), l, k);
+                    axpy_col(w, l, k, -c);
+                }
+            }
+            recompute_m_col(m, w, &mut mw, k);
+            b = dot_col(w.as_ref(), mw.as_ref(), k, k).max(0.0).sqrt();
+            if !(b > 1e-10 * z0 && b.is_finite()) {
+                valid = k; // the basis spans the whole space
+                continue;
+            }
+        }
+        w.col_mut(k).iter_mut().for_each(|v| *v /= b);
+        mw.col_mut(k).iter_mut().for_each(|v| *v /= b);
+    }
+    BasisExtension { c: c_total, r, mw, valid }
+}
+
+fn dot_col(a: faer::MatRef<'_, f64>, b: faer::MatRef<'_, f64>, ca: usize, cb: usize) -> f64 {
+    a.col(ca).iter().zip(b.col(cb).iter()).map(|(x, y)| x * y).sum()
+}
+
+/// Column `dst` of `a` += s * column `src` of `a`.
+fn axpy_col(a: &mut Mat<f64>, src: usize, dst: usize, s: f64) {
+    let (lo, hi) = (src.min(dst), src.max(dst));
+    let (left, right) = a.as_mut().split_at_col_mut(hi);
+    let (x, y) = if src < dst { (left.as_ref().col(lo), right.col_mut(0)) } else { (right.as_ref().col(0), left.col_mut(lo)) };
+    y.iter_mut().zip(x.iter()).for_each(|(d, v)| *d += s * v);
+}
+
+fn recompute_m_col(m: &SparseMatrix, w: &Mat<f64>, mw: &mut Mat<f64>, k: usize) {
+    let x: Vec<f64> = w.col(k).iter().copied().collect();
+    let mut y = vec![0.0; x.len()];
+    spmv(m.as_ref(), &x, &mut y);
+    mw.col_mut(k).iter_mut().zip(&y).for_each(|(d, s)| *d = *s);
 }
 
 /// Dense generalized symmetric eigen-solver (all pairs, ascending): `M = L L'` (Cholesky),

@@ -22,7 +22,7 @@ pub mod solid;
 
 use std::fmt;
 
-use faer::sparse::{Pair, SparseColMat, SymbolicSparseColMat};
+use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
@@ -375,42 +375,110 @@ impl DofMap {
 /// Eq. 9.5-3: `K* = T' K T`).
 pub fn assemble(model: &FeModel, map: &DofMap) -> Result<(SparseMatrix, SparseMatrix), FeError> {
     let n = map.n_equations;
-    let mut idx: Vec<Pair<usize, usize>> = Vec::new();
-    let mut kv: Vec<f64> = Vec::new();
-    let mut mv: Vec<f64> = Vec::new();
-    let mut contrib: Vec<Vec<(usize, f64)>> = Vec::new();
+    let ne = model.elements.len();
+    // per element: the (equation, coefficient) contributions of each local DOF, and its sorted
+    // equation set
     let mut buf = Vec::new();
-    for e in 0..model.elements.len() {
-        let (ke, me, nd) = model.element_matrices(e)?;
-        let el = &model.elements[e];
-        let dpn = el.dofs_per_node();
-        contrib.clear();
+    let mut el_ptr = Vec::with_capacity(ne + 1);
+    let mut el_eq: Vec<usize> = Vec::new();
+    el_ptr.push(0);
+    for el in &model.elements {
+        let start = el_eq.len();
         for &node in el.nodes() {
-            for c in 0..dpn {
+            if node >= map.targets.len() {
+                return Err(FeError::Sparse(format!("node {node} outside the DOF map")));
+            }
+            for c in 0..el.dofs_per_node() {
                 map.contributions(node, c, &mut buf);
-                contrib.push(buf.clone());
+                el_eq.extend(buf.iter().map(|&(i, _)| i));
             }
         }
-        for a in 0..nd {
-            for b in 0..nd {
-                let (k, m) = (ke[a + nd * b], me[a + nd * b]);
-                if k == 0.0 && m == 0.0 {
-                    continue;
+        el_eq[start..].sort_unstable();
+        let mut w = start;
+        for r in start..el_eq.len() {
+            if r == start || el_eq[r] != el_eq[w - 1] {
+                el_eq[w] = el_eq[r];
+                w += 1;
+            }
+        }
+        el_eq.truncate(w);
+        el_ptr.push(el_eq.len());
+    }
+    // equation -> elements (transpose of the element-equation incidence)
+    let mut eq_ptr = vec![0usize; n + 1];
+    for &i in &el_eq {
+        if i >= n {
+            return Err(FeError::Sparse(format!("equation {i} outside the {n} equations")));
+        }
+        eq_ptr[i + 1] += 1;
+    }
+    for i in 0..n {
+        eq_ptr[i + 1] += eq_ptr[i];
+    }
+    let mut fill = eq_ptr.clone();
+    let mut eq_el = vec![0usize; el_eq.len()];
+    for e in 0..ne {
+        for &i in &el_eq[el_ptr[e]..el_ptr[e + 1]] {
+            eq_el[fill[i]] = e;
+            fill[i] += 1;
+        }
+    }
+    // pattern: column c couples to every equation of every element that holds c (both triangles)
+    let mut marker = vec![usize::MAX; n];
+    let mut col_ptr = Vec::with_capacity(n + 1);
+    let mut row_idx: Vec<usize> = Vec::new();
+    col_ptr.push(0);
+    for c in 0..n {
+        let start = row_idx.len();
+        for &e in &eq_el[eq_ptr[c]..eq_ptr[c + 1]] {
+            for &r in &el_eq[el_ptr[e]..el_ptr[e + 1]] {
+                if marker[r] != c {
+                    marker[r] = c;
+                    row_idx.push(r);
                 }
-                for &(ra, ca) in &contrib[a] {
-                    for &(rb, cb) in &contrib[b] {
-                        idx.push(Pair { row: ra, col: rb });
-                        kv.push(ca * cb * k);
-                        mv.push(ca * cb * m);
+            }
+        }
+        row_idx[start..].sort_unstable();
+        col_ptr.push(row_idx.len());
+    }
+    drop((eq_el, marker));
+    // values: K += A_e' K_e A_e entry by entry
+    let nnz = row_idx.len();
+    let mut kv = vec![0.0; nnz];
+    let mut mv = vec![0.0; nnz];
+    let mut contrib: Vec<(usize, f64)> = Vec::new();
+    let mut contrib_ptr: Vec<usize> = Vec::new();
+    for e in 0..ne {
+        let (ke, me, nd) = model.element_matrices(e)?;
+        let el = &model.elements[e];
+        contrib.clear();
+        contrib_ptr.clear();
+        contrib_ptr.push(0);
+        for &node in el.nodes() {
+            for c in 0..el.dofs_per_node() {
+                map.contributions(node, c, &mut buf);
+                contrib.extend_from_slice(&buf);
+                contrib_ptr.push(contrib.len());
+            }
+        }
+        for b in 0..nd {
+            for &(rb, cb) in &contrib[contrib_ptr[b]..contrib_ptr[b + 1]] {
+                let base = col_ptr[rb];
+                let col = &row_idx[base..col_ptr[rb + 1]];
+                for a in 0..nd {
+                    let (k, m) = (ke[a + nd * b], me[a + nd * b]);
+                    if k == 0.0 && m == 0.0 {
+                        continue;
+                    }
+                    for &(ra, ca) in &contrib[contrib_ptr[a]..contrib_ptr[a + 1]] {
+                        let p = base + col.partition_point(|&x| x < ra);
+                        kv[p] += ca * cb * k;
+                        mv[p] += ca * cb * m;
                     }
                 }
             }
         }
     }
-    let (symbolic, argsort) =
-        SymbolicSparseColMat::try_new_from_indices(n, n, &idx).map_err(|e| FeError::Sparse(format!("{e:?}")))?;
-    drop(idx);
-    let k = SparseColMat::new_from_argsort(symbolic.clone(), &argsort, &kv).map_err(|e| FeError::Sparse(format!("{e:?}")))?;
-    let m = SparseColMat::new_from_argsort(symbolic, &argsort, &mv).map_err(|e| FeError::Sparse(format!("{e:?}")))?;
-    Ok((k, m))
+    let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+    Ok((SparseColMat::new(symbolic.clone(), kv), SparseColMat::new(symbolic, mv)))
 }
