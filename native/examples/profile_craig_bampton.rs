@@ -9,7 +9,7 @@ use std::time::Instant;
 use faer::Par;
 use robomach::craig_bampton::{CraigBamptonOptions, LinkModel, craig_bampton, partition};
 use robomach::fe::{DofMap, assemble};
-use robomach::sparse_eigen::{EigenOptions, ModeSelection, ShiftedPencil, solve_with_pencil, sparse_times_dense};
+use robomach::sparse_eigen::{EigenOptions, ModeSelection, ShiftedPencil, solve_with_pencil, symmetric_times_dense};
 
 /// CPU time of this thread [s] (Linux /proc/thread-self/schedstat; wall clock elsewhere).
 fn cpu_s() -> f64 {
@@ -75,10 +75,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let pairs = solve_with_pencil(&pencil, &k_ii, &m_ii, &eo, Some(&fac))?;
     sw.lap(&format!("Lanczos (basis {})", pairs.basis_size));
     let phi = pairs.vectors;
-    let _kp = sparse_times_dense(k_ii.as_ref(), psi.as_ref());
-    let _mp = sparse_times_dense(m_ii.as_ref(), psi.as_ref());
-    let _kf = sparse_times_dense(k_ii.as_ref(), phi.as_ref());
-    let _mf = sparse_times_dense(m_ii.as_ref(), phi.as_ref());
+    let _kp = symmetric_times_dense(k_ii.as_ref(), psi.as_ref());
+    let _mp = symmetric_times_dense(m_ii.as_ref(), psi.as_ref());
+    let _kf = symmetric_times_dense(k_ii.as_ref(), phi.as_ref());
+    let _mf = symmetric_times_dense(m_ii.as_ref(), phi.as_ref());
     sw.lap("sparse x dense products (Psi, Phi)");
     let t0 = Instant::now();
     let c0 = cpu_s();

@@ -23,7 +23,7 @@ use nalgebra::{DMatrix, Matrix3, Matrix6};
 use serde::{Deserialize, Serialize};
 
 use crate::fe::{DofMap, FeError, FeModel, Interface, SparseMatrix, assemble};
-use crate::sparse_eigen::{EigenError, EigenOptions, ModeSelection, ShiftedPencil, solve_with_pencil, sparse_times_dense};
+use crate::sparse_eigen::{EigenError, EigenOptions, ModeSelection, ShiftedPencil, solve_with_pencil, symmetric_times_dense};
 
 /// Errors of the reduction and of superelement loading.
 #[derive(Debug, Clone, PartialEq)]
@@ -239,8 +239,8 @@ pub fn craig_bampton(link: &LinkModel, opts: &CraigBamptonOptions) -> Result<Sup
     // one pass over K_ii and one over M_ii for [Psi, Phi]
     let nbm = nb + nm;
     let psi_phi = Mat::<f64>::from_fn(n - nb, nbm, |r, c| if c < nb { psi[(r, c)] } else { phi[(r, c - nb)] });
-    let k_pp = sparse_times_dense(k_ii.as_ref(), psi_phi.as_ref());
-    let m_pp = sparse_times_dense(m_ii.as_ref(), psi_phi.as_ref());
+    let k_pp = symmetric_times_dense(k_ii.as_ref(), psi_phi.as_ref());
+    let m_pp = symmetric_times_dense(m_ii.as_ref(), psi_phi.as_ref());
     let (k_ii_psi, k_ii_phi) = (k_pp.as_ref().subcols(0, nb), k_pp.as_ref().subcols(nb, nm));
     let (m_ii_psi, m_ii_phi) = (m_pp.as_ref().subcols(0, nb), m_pp.as_ref().subcols(nb, nm));
     let kbb: Mat<f64> = &k_bb + k_ib.transpose() * &psi + psi.transpose() * &k_ib + psi.transpose() * k_ii_psi;

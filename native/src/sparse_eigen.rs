@@ -189,6 +189,52 @@ pub fn sparse_times_dense(a: SparseColMatRef<'_, usize, f64>, x: faer::MatRef<'_
     Mat::from_fn(nr, k, |i, c| yt[i * kp + c])
 }
 
+/// Y = A X for a symmetric CSC matrix with both triangles stored (dense result), as
+/// `Y[j, :] = sum_p A[i_p, j] X[i_p, :]` over column j of A (= row j): each output row is written
+/// once and X is only read, 8 columns at a time (X held row-major meanwhile).
+pub fn symmetric_times_dense(a: SparseColMatRef<'_, usize, f64>, x: faer::MatRef<'_, f64>) -> Mat<f64> {
+    const W: usize = 8;
+    let (n, k) = (a.ncols(), x.ncols());
+    let mut y = Mat::<f64>::zeros(a.nrows(), k);
+    if a.nrows() != n {
+        return sparse_times_dense(a, x);
+    }
+    let ri = a.symbolic().row_idx();
+    let val = a.val();
+    let mut xt = vec![0.0; n * W];
+    let mut yt = vec![0.0; n * W];
+    for c0 in (0..k).step_by(W) {
+        let w = W.min(k - c0);
+        xt.iter_mut().for_each(|v| *v = 0.0);
+        for c in 0..w {
+            for (j, v) in x.col(c0 + c).iter().enumerate() {
+                xt[j * W + c] = *v;
+            }
+        }
+        for (j, yj) in yt.chunks_exact_mut(W).enumerate() {
+            let mut acc = [0.0f64; W];
+            for p in a.symbolic().col_range(j) {
+                let v = val[p];
+                let i = ri[p];
+                let xi: &[f64; W] = match xt[i * W..i * W + W].try_into() {
+                    Ok(r) => r,
+                    Err(_) => continue,
+                };
+                for t in 0..W {
+                    acc[t] += v * xi[t];
+                }
+            }
+            yj.copy_from_slice(&acc);
+        }
+        for c in 0..w {
+            for (j, v) in y.col_mut(c0 + c).iter_mut().enumerate() {
+                *v = yt[j * W + c];
+            }
+        }
+    }
+    y
+}
+
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
@@ -445,8 +491,8 @@ fn dense_selected(k: &SparseMatrix, m: &SparseMatrix, opts: &EigenOptions) -> Re
 }
 
 fn residuals(k: &SparseMatrix, m: &SparseMatrix, lambda: &[f64], v: &Mat<f64>, sigma: f64) -> Vec<f64> {
-    let kv = sparse_times_dense(k.as_ref(), v.as_ref());
-    let mv = sparse_times_dense(m.as_ref(), v.as_ref());
+    let kv = symmetric_times_dense(k.as_ref(), v.as_ref());
+    let mv = symmetric_times_dense(m.as_ref(), v.as_ref());
     (0..lambda.len())
         .map(|c| {
             let (kx, mx) = (kv.col(c), mv.col(c));
@@ -527,7 +573,7 @@ pub fn solve_with_pencil(
     for c in 0..p {
         w.col_mut(c).iter_mut().zip(random_vector(n, &mut seed)).for_each(|(d, s)| *d = s);
     }
-    let mut w = sparse_times_dense(m.as_ref(), w.as_ref());
+    let mut w = symmetric_times_dense(m.as_ref(), w.as_ref());
     fac.solve_in_place(w.as_mut());
     let start = extend_basis(q.as_ref().subcols(0, 0), mq.as_ref().subcols(0, 0), 0, &mut w, m, fac, &mut seed);
     if start.valid == 0 {
@@ -667,26 +713,26 @@ fn extend_basis(
         faer::linalg::matmul::matmul(c.as_mut(), Accum::Replace, mql.transpose(), w.as_ref(), 1.0, Par::Seq);
         faer::linalg::matmul::matmul(w.as_mut(), Accum::Add, ql, c.as_ref(), -1.0, Par::Seq);
         c_total.as_mut().subrows_mut(local_from, nl).copy_from(&c);
-        let mut pass = 0;
-        loop {
+        // M W once, after the big cancellation of pass 1; later passes remove little and update it
+        mw = symmetric_times_dense(m.as_ref(), w.as_ref());
+        for _ in 0..3 {
             let mut c = Mat::<f64>::zeros(len, pb);
             faer::linalg::matmul::matmul(c.as_mut(), Accum::Replace, mq.transpose(), w.as_ref(), 1.0, Par::Seq);
             faer::linalg::matmul::matmul(w.as_mut(), Accum::Add, q, c.as_ref(), -1.0, Par::Seq);
+            faer::linalg::matmul::matmul(mw.as_mut(), Accum::Add, mq, c.as_ref(), -1.0, Par::Seq);
             c_total += &c;
-            mw = sparse_times_dense(m.as_ref(), w.as_ref());
-            pass += 1;
             // "twice is enough" (Parlett 1998, section 6.9): repeat when the pass removed more
             // than half of a column's remaining M-norm
             let again = (0..pb).any(|k| {
                 let removed: f64 = c.col(k).iter().map(|v| v * v).sum();
                 removed > 0.25 * (removed + dot_col(w.as_ref(), mw.as_ref(), k, k).max(0.0))
             });
-            if !again || pass == 3 {
+            if !again {
                 break;
             }
         }
     } else {
-        mw = sparse_times_dense(m.as_ref(), w.as_ref());
+        mw = symmetric_times_dense(m.as_ref(), w.as_ref());
     }
     let mut r = Mat::<f64>::zeros(pb, pb);
     let mut valid = pb; // columns 0..valid are accepted; once the space is spanned, the rest are not
@@ -847,6 +893,63 @@ mod tests {
                 let f = ShiftedPencil::new(&k, &m).expect("pencil").factor(mu, Par::Seq).expect("factor");
                 prop_assert_eq!(f.negative_pivots, n / 2);
             }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(30))]
+        /// Blocks of 2..4 columns (5..16 wanted pairs), up to the whole space (deflation and the
+        /// end of the space), against the dense solver.
+        #[test]
+        fn block_lanczos_equals_dense(n in 6usize..40, frac in 0.3f64..1.0, vals in prop::collection::vec(-1.0f64..1.0, 50)) {
+            let (kd, md) = pencil(n, &vals);
+            let (k, m) = (sparse_from_dense(&kd), sparse_from_dense(&md));
+            let nw = ((n as f64 * frac) as usize).clamp(5, n.min(16));
+            let opts = EigenOptions { selection: ModeSelection::Lowest(nw), shift: -0.01, ..EigenOptions::default() };
+            let sp = solve_generalized(&k, &m, &opts).expect("lanczos");
+            let (dv, _) = dense_generalized_eigen(&kd, &md).expect("dense");
+            prop_assert_eq!(sp.eigenvalues.len(), nw);
+            for i in 0..nw {
+                prop_assert!((sp.eigenvalues[i] - dv[i]).abs() <= 1e-8 * dv[n - 1].abs(), "{} vs {}", sp.eigenvalues[i], dv[i]);
+                prop_assert!(sp.residuals[i] <= 1e-8);
+            }
+            let v = DMatrix::from_fn(n, nw, |r, c| sp.vectors[(r, c)]);
+            let g = v.transpose() * &md * &v;
+            prop_assert!((g - DMatrix::identity(nw, nw)).amax() < 1e-9);
+        }
+
+        /// Both sparse x dense products against the dense product (1..19 columns: the 8-column
+        /// chunks and their remainder).
+        #[test]
+        fn sparse_products_equal_dense(n in 1usize..30, k in 1usize..20, vals in prop::collection::vec(-1.0f64..1.0, 50)) {
+            let (kd, _) = pencil(n, &vals);
+            let a = sparse_from_dense(&kd);
+            let x = Mat::<f64>::from_fn(n, k, |r, c| vals[(7 * r + 3 * c) % vals.len()]);
+            let xd = DMatrix::from_fn(n, k, |r, c| x[(r, c)]);
+            let yd = &kd * &xd;
+            for y in [sparse_times_dense(a.as_ref(), x.as_ref()), symmetric_times_dense(a.as_ref(), x.as_ref())] {
+                for r in 0..n {
+                    for c in 0..k {
+                        prop_assert!((y[(r, c)] - yd[(r, c)]).abs() <= 1e-12 * (1.0 + yd.amax()));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn clustered_eigenvalues_are_all_found() {
+        // diagonal pencil with a triple and a double eigenvalue among the lowest: a block Krylov
+        // space of a random start block sees every member of a cluster
+        let lam = [4.0, 4.0, 4.0, 9.0, 9.0, 16.0, 25.0, 36.0, 49.0, 64.0, 81.0, 100.0, 121.0, 144.0, 169.0, 196.0, 225.0];
+        let n = lam.len();
+        let kd = DMatrix::from_fn(n, n, |i, j| if i == j { lam[i] } else { 0.0 });
+        let md = DMatrix::identity(n, n);
+        let (k, m) = (sparse_from_dense(&kd), sparse_from_dense(&md));
+        let r = solve_generalized(&k, &m, &EigenOptions { selection: ModeSelection::Lowest(8), ..EigenOptions::default() })
+            .expect("solve");
+        for (got, want) in r.eigenvalues.iter().zip(&lam[..8]) {
+            assert!((got - want).abs() < 1e-9 * want, "{:?}", r.eigenvalues);
         }
     }
 

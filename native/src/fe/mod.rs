@@ -448,8 +448,25 @@ pub fn assemble(model: &FeModel, map: &DofMap) -> Result<(SparseMatrix, SparseMa
     let mut mv = vec![0.0; nnz];
     let mut contrib: Vec<(usize, f64)> = Vec::new();
     let mut contrib_ptr: Vec<usize> = Vec::new();
+    // solid element matrices depend on the node positions relative to the first node only:
+    // congruent, equally oriented elements (structured meshes) share them
+    let mut cache: std::collections::HashMap<Vec<i64>, ElementMatrices> = std::collections::HashMap::new();
+    let mut key = Vec::new();
+    let quantum = shape_quantum(model);
+    let mut own;
     for e in 0..ne {
-        let (ke, me, nd) = model.element_matrices(e)?;
+        let (ke, me, nd) = if solid_shape_key(model, e, quantum, &mut key) {
+            if !cache.contains_key(&key) {
+                cache.insert(key.clone(), model.element_matrices(e)?);
+            }
+            match cache.get(&key) {
+                Some(v) => (&v.0, &v.1, v.2),
+                None => return Err(FeError::Sparse("element matrix cache".into())),
+            }
+        } else {
+            own = model.element_matrices(e)?;
+            (&own.0, &own.1, own.2)
+        };
         let el = &model.elements[e];
         contrib.clear();
         contrib_ptr.clear();
@@ -481,4 +498,52 @@ pub fn assemble(model: &FeModel, map: &DofMap) -> Result<(SparseMatrix, SparseMa
     }
     let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
     Ok((SparseColMat::new(symbolic.clone(), kv), SparseColMat::new(symbolic, mv)))
+}
+
+/// Element stiffness, mass (column-major) and their dimension.
+type ElementMatrices = (Vec<f64>, Vec<f64>, usize);
+
+/// Geometric resolution of the element-matrix cache [m]: 1e-14 of the mesh size, so elements
+/// share matrices only when their relative node positions agree to round-off.
+fn shape_quantum(model: &FeModel) -> f64 {
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in &model.nodes {
+        for i in 0..3 {
+            lo[i] = lo[i].min(p[i]);
+            hi[i] = hi[i].max(p[i]);
+        }
+    }
+    let size = (0..3).map(|i| hi[i] - lo[i]).fold(0.0f64, f64::max);
+    1e-14 * size
+}
+
+/// Cache key of a solid element (type, material, node positions relative to its first node in
+/// units of `quantum`); false for beams or when the key would not be exact enough.
+fn solid_shape_key(model: &FeModel, e: usize, quantum: f64, key: &mut Vec<i64>) -> bool {
+    key.clear();
+    let (tag, nodes, material) = match &model.elements[e] {
+        Element::Tet4 { nodes, material } => (1, &nodes[..], material),
+        Element::Hex8 { nodes, material } => (2, &nodes[..], material),
+        Element::Beam { .. } => return false,
+    };
+    if !(quantum.is_finite() && quantum > 0.0) || nodes.iter().any(|&n| n >= model.nodes.len()) {
+        return false;
+    }
+    key.extend([
+        tag,
+        material.youngs_modulus.to_bits() as i64,
+        material.poisson_ratio.to_bits() as i64,
+        material.density.to_bits() as i64,
+    ]);
+    let x0 = model.nodes[nodes[0]];
+    for &n in &nodes[1..] {
+        for i in 0..3 {
+            let q = ((model.nodes[n][i] - x0[i]) / quantum).round();
+            if !(q.abs() < 9e15) {
+                return false;
+            }
+            key.push(q as i64);
+        }
+    }
+    true
 }
