@@ -609,7 +609,7 @@ pub fn solve_with_pencil(
         if m_now >= want || exhausted {
             // Ritz analysis of the symmetrized H
             let hm = h.view((0, 0), (m_now, m_now));
-            let eig = SymmetricEigen::new((&hm + hm.transpose()) * 0.5);
+            let eig = SymmetricEigen::new((hm + hm.transpose()) * 0.5);
             let mut order: Vec<usize> = (0..m_now).filter(|&i| eig.eigenvalues[i] > 0.0).collect();
             order.sort_by(|&x, &y| eig.eigenvalues[y].total_cmp(&eig.eigenvalues[x]));
             // Ritz residual || S y - theta y ||_M = || R s_block || (all pb rows of R, stored or not)

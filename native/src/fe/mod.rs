@@ -539,7 +539,7 @@ fn solid_shape_key(model: &FeModel, e: usize, quantum: f64, key: &mut Vec<i64>) 
     for &n in &nodes[1..] {
         for i in 0..3 {
             let q = ((model.nodes[n][i] - x0[i]) / quantum).round();
-            if !(q.abs() < 9e15) {
+            if q.is_nan() || q.abs() >= 9e15 {
                 return false;
             }
             key.push(q as i64);
