@@ -22,7 +22,7 @@ pub mod solid;
 
 use std::fmt;
 
-use faer::sparse::{Pair, SparseColMat, SymbolicSparseColMat};
+use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
@@ -375,42 +375,175 @@ impl DofMap {
 /// Eq. 9.5-3: `K* = T' K T`).
 pub fn assemble(model: &FeModel, map: &DofMap) -> Result<(SparseMatrix, SparseMatrix), FeError> {
     let n = map.n_equations;
-    let mut idx: Vec<Pair<usize, usize>> = Vec::new();
-    let mut kv: Vec<f64> = Vec::new();
-    let mut mv: Vec<f64> = Vec::new();
-    let mut contrib: Vec<Vec<(usize, f64)>> = Vec::new();
+    let ne = model.elements.len();
+    // per element: the (equation, coefficient) contributions of each local DOF, and its sorted
+    // equation set
     let mut buf = Vec::new();
-    for e in 0..model.elements.len() {
-        let (ke, me, nd) = model.element_matrices(e)?;
-        let el = &model.elements[e];
-        let dpn = el.dofs_per_node();
-        contrib.clear();
+    let mut el_ptr = Vec::with_capacity(ne + 1);
+    let mut el_eq: Vec<usize> = Vec::new();
+    el_ptr.push(0);
+    for el in &model.elements {
+        let start = el_eq.len();
         for &node in el.nodes() {
-            for c in 0..dpn {
+            if node >= map.targets.len() {
+                return Err(FeError::Sparse(format!("node {node} outside the DOF map")));
+            }
+            for c in 0..el.dofs_per_node() {
                 map.contributions(node, c, &mut buf);
-                contrib.push(buf.clone());
+                el_eq.extend(buf.iter().map(|&(i, _)| i));
             }
         }
-        for a in 0..nd {
-            for b in 0..nd {
-                let (k, m) = (ke[a + nd * b], me[a + nd * b]);
-                if k == 0.0 && m == 0.0 {
-                    continue;
+        el_eq[start..].sort_unstable();
+        let mut w = start;
+        for r in start..el_eq.len() {
+            if r == start || el_eq[r] != el_eq[w - 1] {
+                el_eq[w] = el_eq[r];
+                w += 1;
+            }
+        }
+        el_eq.truncate(w);
+        el_ptr.push(el_eq.len());
+    }
+    // equation -> elements (transpose of the element-equation incidence)
+    let mut eq_ptr = vec![0usize; n + 1];
+    for &i in &el_eq {
+        if i >= n {
+            return Err(FeError::Sparse(format!("equation {i} outside the {n} equations")));
+        }
+        eq_ptr[i + 1] += 1;
+    }
+    for i in 0..n {
+        eq_ptr[i + 1] += eq_ptr[i];
+    }
+    let mut fill = eq_ptr.clone();
+    let mut eq_el = vec![0usize; el_eq.len()];
+    for e in 0..ne {
+        for &i in &el_eq[el_ptr[e]..el_ptr[e + 1]] {
+            eq_el[fill[i]] = e;
+            fill[i] += 1;
+        }
+    }
+    // pattern: column c couples to every equation of every element that holds c (both triangles)
+    let mut marker = vec![usize::MAX; n];
+    let mut col_ptr = Vec::with_capacity(n + 1);
+    let mut row_idx: Vec<usize> = Vec::new();
+    col_ptr.push(0);
+    for c in 0..n {
+        let start = row_idx.len();
+        for &e in &eq_el[eq_ptr[c]..eq_ptr[c + 1]] {
+            for &r in &el_eq[el_ptr[e]..el_ptr[e + 1]] {
+                if marker[r] != c {
+                    marker[r] = c;
+                    row_idx.push(r);
                 }
-                for &(ra, ca) in &contrib[a] {
-                    for &(rb, cb) in &contrib[b] {
-                        idx.push(Pair { row: ra, col: rb });
-                        kv.push(ca * cb * k);
-                        mv.push(ca * cb * m);
+            }
+        }
+        row_idx[start..].sort_unstable();
+        col_ptr.push(row_idx.len());
+    }
+    drop((eq_el, marker));
+    // values: K += A_e' K_e A_e entry by entry
+    let nnz = row_idx.len();
+    let mut kv = vec![0.0; nnz];
+    let mut mv = vec![0.0; nnz];
+    let mut contrib: Vec<(usize, f64)> = Vec::new();
+    let mut contrib_ptr: Vec<usize> = Vec::new();
+    // solid element matrices depend on the node positions relative to the first node only:
+    // congruent, equally oriented elements (structured meshes) share them
+    let mut cache: std::collections::HashMap<Vec<i64>, ElementMatrices> = std::collections::HashMap::new();
+    let mut key = Vec::new();
+    let quantum = shape_quantum(model);
+    let mut own;
+    for e in 0..ne {
+        let (ke, me, nd) = if solid_shape_key(model, e, quantum, &mut key) {
+            if !cache.contains_key(&key) {
+                cache.insert(key.clone(), model.element_matrices(e)?);
+            }
+            match cache.get(&key) {
+                Some(v) => (&v.0, &v.1, v.2),
+                None => return Err(FeError::Sparse("element matrix cache".into())),
+            }
+        } else {
+            own = model.element_matrices(e)?;
+            (&own.0, &own.1, own.2)
+        };
+        let el = &model.elements[e];
+        contrib.clear();
+        contrib_ptr.clear();
+        contrib_ptr.push(0);
+        for &node in el.nodes() {
+            for c in 0..el.dofs_per_node() {
+                map.contributions(node, c, &mut buf);
+                contrib.extend_from_slice(&buf);
+                contrib_ptr.push(contrib.len());
+            }
+        }
+        for b in 0..nd {
+            for &(rb, cb) in &contrib[contrib_ptr[b]..contrib_ptr[b + 1]] {
+                let base = col_ptr[rb];
+                let col = &row_idx[base..col_ptr[rb + 1]];
+                for a in 0..nd {
+                    let (k, m) = (ke[a + nd * b], me[a + nd * b]);
+                    if k == 0.0 && m == 0.0 {
+                        continue;
+                    }
+                    for &(ra, ca) in &contrib[contrib_ptr[a]..contrib_ptr[a + 1]] {
+                        let p = base + col.partition_point(|&x| x < ra);
+                        kv[p] += ca * cb * k;
+                        mv[p] += ca * cb * m;
                     }
                 }
             }
         }
     }
-    let (symbolic, argsort) =
-        SymbolicSparseColMat::try_new_from_indices(n, n, &idx).map_err(|e| FeError::Sparse(format!("{e:?}")))?;
-    drop(idx);
-    let k = SparseColMat::new_from_argsort(symbolic.clone(), &argsort, &kv).map_err(|e| FeError::Sparse(format!("{e:?}")))?;
-    let m = SparseColMat::new_from_argsort(symbolic, &argsort, &mv).map_err(|e| FeError::Sparse(format!("{e:?}")))?;
-    Ok((k, m))
+    let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+    Ok((SparseColMat::new(symbolic.clone(), kv), SparseColMat::new(symbolic, mv)))
+}
+
+/// Element stiffness, mass (column-major) and their dimension.
+type ElementMatrices = (Vec<f64>, Vec<f64>, usize);
+
+/// Geometric resolution of the element-matrix cache [m]: 1e-14 of the mesh size, so elements
+/// share matrices only when their relative node positions agree to round-off.
+fn shape_quantum(model: &FeModel) -> f64 {
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in &model.nodes {
+        for i in 0..3 {
+            lo[i] = lo[i].min(p[i]);
+            hi[i] = hi[i].max(p[i]);
+        }
+    }
+    let size = (0..3).map(|i| hi[i] - lo[i]).fold(0.0f64, f64::max);
+    1e-14 * size
+}
+
+/// Cache key of a solid element (type, material, node positions relative to its first node in
+/// units of `quantum`); false for beams or when the key would not be exact enough.
+fn solid_shape_key(model: &FeModel, e: usize, quantum: f64, key: &mut Vec<i64>) -> bool {
+    key.clear();
+    let (tag, nodes, material) = match &model.elements[e] {
+        Element::Tet4 { nodes, material } => (1, &nodes[..], material),
+        Element::Hex8 { nodes, material } => (2, &nodes[..], material),
+        Element::Beam { .. } => return false,
+    };
+    if !(quantum.is_finite() && quantum > 0.0) || nodes.iter().any(|&n| n >= model.nodes.len()) {
+        return false;
+    }
+    key.extend([
+        tag,
+        material.youngs_modulus.to_bits() as i64,
+        material.poisson_ratio.to_bits() as i64,
+        material.density.to_bits() as i64,
+    ]);
+    let x0 = model.nodes[nodes[0]];
+    for &n in &nodes[1..] {
+        for i in 0..3 {
+            let q = ((model.nodes[n][i] - x0[i]) / quantum).round();
+            if q.is_nan() || q.abs() >= 9e15 {
+                return false;
+            }
+            key.push(q as i64);
+        }
+    }
+    true
 }
