@@ -1,8 +1,13 @@
 //! Natural frequencies and mode shapes of a [`LinearizedModel`] (digital-model.md Eq. 7):
-//! `(K - w_i^2 M) p_i = 0`, solved as a generalized symmetric eigenproblem through the Cholesky
-//! factor of M ([`crate::sparse_eigen::dense_generalized_eigen`]: `M = L L'`,
-//! `L^-1 K L^-T y = lambda y`, `p = L^-T y`), so the shapes are M-orthonormal (`P' M P = 1`,
-//! `P' K P = diag(w^2)`).
+//! `(K - w_i^2 M) p_i = 0`, a generalized symmetric eigenproblem reduced to a standard one by a
+//! Cholesky factor (Golub & Van Loan, *Matrix Computations*, 4th ed., section 8.7.2). For a grounded
+//! model (K positive definite) the factor is the one of K, `K = L L'`,
+//! `L^-1 M L^-T y = mu y`, `w^2 = 1 / mu`, `p = L^-T y / sqrt(mu)`: the absolute error of `mu` is
+//! about `eps mu_max = eps / w_min^2`, so the low modes that matter at the tool keep full relative
+//! accuracy even beside very stiff local modes of flexible links (the Cholesky factor of M, the
+//! textbook choice, loses `eps w_max^2 / w_min^2`, 1e-3 on a flexible GP225 model). Models with a
+//! singular K (rigid-body modes) use the factor of M ([`crate::sparse_eigen::dense_generalized_eigen`]).
+//! Either way the shapes are M-orthonormal (`P' M P = 1`, `P' K P = diag(w^2)`).
 //!
 //! Per mode it also reports:
 //! - the modal damping ratio `zeta_i = p_i' C p_i / (2 w_i)` (exact for classically damped models,
@@ -57,10 +62,17 @@ pub struct ModalAnalysis {
 /// Eq. 7 on `model` (see the module documentation).
 pub fn modal_analysis(model: &LinearizedModel) -> Result<ModalAnalysis, ModalError> {
     model.validate().map_err(ModalError::Model)?;
-    let (lambda, shapes) = dense_generalized_eigen(&model.stiffness, &model.mass).map_err(|e| ModalError::Eigen(e.to_string()))?;
+    // grounded: every mode is elastic; otherwise eigenvalues below round-off of the largest are
+    // rigid-body modes
+    let (lambda, shapes, tiny) = match stiffness_factor_eigen(&model.stiffness, &model.mass) {
+        Some((l, p)) => (l, p, 0.0),
+        None => {
+            let (l, p) = dense_generalized_eigen(&model.stiffness, &model.mass).map_err(|e| ModalError::Eigen(e.to_string()))?;
+            let tiny = 1e-12 * l.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
+            (l, p, tiny)
+        }
+    };
     let n = model.n_dof();
-    // rigid-body threshold relative to the largest eigenvalue
-    let tiny = 1e-12 * lambda.iter().fold(0.0f64, |a, &l| a.max(l.abs()));
     let mut frequencies_hz = Vec::with_capacity(n);
     let mut damping_ratios = Vec::with_capacity(n);
     let mut tool_shapes = Vec::with_capacity(n);
@@ -79,6 +91,35 @@ pub fn modal_analysis(model: &LinearizedModel) -> Result<ModalAnalysis, ModalErr
     let total: f64 = flex.iter().filter(|v| v.is_finite()).sum();
     let compliance_share = flex.iter().map(|v| if total > 0.0 { v / total } else { f64::NAN }).collect();
     Ok(ModalAnalysis { frequencies_hz, damping_ratios, shapes, tool_shapes, compliance_share })
+}
+
+/// Eq. 7 through the Cholesky factor of K (see the module documentation); `None` if K is not
+/// positive definite or M has a non-positive direction. Eigenvalues `w^2` ascending, M-orthonormal
+/// shapes.
+fn stiffness_factor_eigen(k: &DMatrix<f64>, m: &DMatrix<f64>) -> Option<(Vec<f64>, DMatrix<f64>)> {
+    let n = k.nrows();
+    let l = k.clone().cholesky()?.unpack();
+    // A = L^-1 M L^-T by two triangular solves
+    let x = l.solve_lower_triangular(m)?; // L^-1 M
+    let a = l.solve_lower_triangular(&x.transpose())?; // L^-1 (L^-1 M)' = L^-1 M L^-T
+    let a = (&a + a.transpose()) * 0.5;
+    let eig = nalgebra::SymmetricEigen::new(a);
+    let mu_max = eig.eigenvalues.amax();
+    if !(mu_max > 0.0) || eig.eigenvalues.iter().any(|&mu| mu <= 1e-15 * mu_max) {
+        return None;
+    }
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let lt = l.transpose();
+    let mut shapes = DMatrix::zeros(n, n);
+    let mut lambda = Vec::with_capacity(n);
+    for (c, &i) in order.iter().enumerate() {
+        let mu = eig.eigenvalues[i];
+        let p = lt.solve_upper_triangular(&eig.eigenvectors.column(i).into_owned())? / mu.sqrt();
+        shapes.set_column(c, &p);
+        lambda.push(1.0 / mu);
+    }
+    Some((lambda, shapes))
 }
 
 #[cfg(test)]
@@ -133,6 +174,18 @@ mod tests {
     }
 
     #[test]
+    fn free_free_model_has_a_rigid_body_mode() {
+        // two masses joined by one spring, not grounded: w = 0 and sqrt(2 k / m)
+        let mut model = chain_2dof(3.0, 600.0, 0.0);
+        model.stiffness = DMatrix::from_row_slice(2, 2, &[600.0, -600.0, -600.0, 600.0]);
+        let r = modal_analysis(&model).unwrap();
+        assert_eq!(r.frequencies_hz[0], 0.0);
+        assert!(r.damping_ratios[0].is_nan() && r.compliance_share[0].is_nan());
+        assert!((r.frequencies_hz[1] * 2.0 * std::f64::consts::PI - 20.0).abs() < 1e-9);
+        assert!((r.shapes.transpose() * &model.mass * &r.shapes - DMatrix::identity(2, 2)).amax() < 1e-12);
+    }
+
+    #[test]
     fn gp225_modes_are_orthonormal_and_satisfy_eq7() {
         let model = gp225_locked();
         let r = modal_analysis(&model).unwrap();
@@ -150,7 +203,8 @@ mod tests {
         assert!((r.compliance_share.iter().sum::<f64>() - 1.0).abs() < 1e-9);
         // the shares reproduce the static compliance trace
         let c = &model.tool_map * model.stiffness.clone().try_inverse().unwrap() * model.tool_map.transpose();
-        let sum: f64 = (0..6).map(|i| r.tool_shapes[i].norm_squared() / (2.0 * std::f64::consts::PI * r.frequencies_hz[i]).powi(2)).sum();
+        let sum: f64 =
+            (0..6).map(|i| r.tool_shapes[i].norm_squared() / (2.0 * std::f64::consts::PI * r.frequencies_hz[i]).powi(2)).sum();
         assert!((sum / c.trace() - 1.0).abs() < 1e-9);
     }
 

@@ -29,11 +29,12 @@
 //! any positive gains. Gravity's geometric stiffness `dG/dq` is not modelled (as in the
 //! quasi-static model of Eq. 10-11).
 
-use crate::kinematics::Chain;
+use crate::craig_bampton::{CraigBamptonOptions, Superelement, craig_bampton};
+use crate::kinematics::{Chain, ChainFrames};
 use crate::linearized_model::LinearizedModel;
-use crate::rigid_body_dynamics::{RobotInertia, mass_matrix};
+use crate::rigid_body_dynamics::{RigidBodyInertia, RobotInertia, mass_matrix};
 use crate::robot::{Frame, Joints, NJ, Robot};
-use nalgebra::{DMatrix, Matrix6};
+use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -251,6 +252,287 @@ impl RigidLinkAssembly {
     }
 }
 
+/// One link of a [`FlexibleLinkAssembly`]: rigid (its inertia from [`RobotInertia::links`]) or a
+/// Craig-Bampton superelement.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LinkBody {
+    /// A rigid body.
+    Rigid,
+    /// A flexible link (digital-model.md section 3).
+    Flexible(FlexibleLink),
+}
+
+/// A flexible link: its superelement and modal damping.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlexibleLink {
+    /// The reduced link. Its mesh frame must be the robot base frame at the zero pose (`q = 0`);
+    /// it must have exactly two interfaces: the first on the axis of the joint that moves the link
+    /// (proximal), the second on the next joint's axis (distal; for link 6 the point where the
+    /// spindle is mounted).
+    pub superelement: Superelement,
+    /// Modal damping ratios of its fixed-interface modes (Eq. 8): one per mode or one for all.
+    pub modal_damping: Vec<f64>,
+}
+
+/// The GP225's parametric link ESTIMATES ([`crate::fe::gp225_links`]) as beam-line models with
+/// `beam_elements` Timoshenko elements each, reduced by Craig-Bampton with `options`, damped with the
+/// ratio `zeta` on every kept mode (an estimate: 1-5 % is typical of cast and welded structures).
+pub fn flexible_links_from_estimates(
+    estimates: &[crate::fe::gp225_links::LinkEstimate],
+    beam_elements: usize,
+    options: &CraigBamptonOptions,
+    zeta: f64,
+) -> Result<[LinkBody; NJ], AssemblyError> {
+    if estimates.len() != NJ {
+        return Err(AssemblyError(format!("expected {NJ} link estimates, got {}", estimates.len())));
+    }
+    let mut links: [LinkBody; NJ] = std::array::from_fn(|_| LinkBody::Rigid);
+    for (i, e) in estimates.iter().enumerate() {
+        let model = e.beam_link(beam_elements).map_err(|err| AssemblyError(format!("{}: {err}", e.name)))?;
+        let superelement = craig_bampton(&model, options).map_err(|err| AssemblyError(format!("{}: {err}", e.name)))?;
+        links[i] = LinkBody::Flexible(FlexibleLink { superelement, modal_damping: vec![zeta] });
+    }
+    Ok(links)
+}
+
+/// Mass of a rigid body about the point `p` in (translation, rotation) coordinates of that point
+/// (base axes): `[[m 1, -m d~], [m d~, I_c + m d~' d~]]`, `d = c - p` (body in base coordinates).
+fn point_mass_matrix(b: &RigidBodyInertia, p: &Vector3<f64>) -> Matrix6<f64> {
+    let dx = (b.com - p).cross_matrix();
+    let mut m = Matrix6::zeros();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() * b.mass));
+    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-dx * b.mass));
+    m.fixed_view_mut::<3, 3>(3, 0).copy_from(&(dx * b.mass));
+    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&(b.inertia + dx.transpose() * dx * b.mass));
+    m
+}
+
+/// Small-motion map of a node (6 x n: translations, rotations in base axes per generalized coordinate)
+/// moved rigidly from `from` to `to`: `u_to = u_from + theta x (to - from)`.
+fn transfer(t: &DMatrix<f64>, from: &Vector3<f64>, to: &Vector3<f64>) -> DMatrix<f64> {
+    let r = (to - from).cross_matrix();
+    let mut out = t.clone();
+    let rot = t.rows(3, 3).into_owned();
+    let mut tr = out.rows_mut(0, 3);
+    tr -= r * rot;
+    out
+}
+
+/// The robot with each link rigid or flexible (Craig-Bampton superelements), joint springs,
+/// motors and control, linearized at any configuration.
+///
+/// Coordinates: the spring (and motor) coordinates of [`RigidLinkAssembly`], then per flexible link
+/// the 6 DOFs of its distal interface (translations [m], rotations [rad], base axes at q) and its
+/// modal amplitudes. At q, flexible link i is placed by the rigid motion of its joint frame from
+/// the zero pose, `X_i = T_i(q) T_i(0)^-1`, so its interface blocks are rotated into the base
+/// (`blockdiag(R_i, R_i)`); its proximal interface is the distal node of the previous link (or the
+/// ground), rigidly moved to the joint point, plus the joint rotation `a_i (s_i + m_i)` about the
+/// axis. A rigid link carries its proximal node rigidly. The spindle and tool are a rigid body on
+/// link 6's last node; the tool point moves rigidly with that node. With every link rigid this is
+/// the model of [`RigidLinkAssembly`] (test). The controller's model `M^` (Eq. 12) stays the
+/// rigid-link `M(q) + B` of `inertia`.
+#[derive(Debug, Clone)]
+pub struct FlexibleLinkAssembly {
+    rigid: RigidLinkAssembly,
+    links: Vec<LinkBody>,
+    zero: ChainFrames,
+    /// Joint points at the zero pose (on the joint axes).
+    joint_points: [Vector3<f64>; NJ],
+    /// First global index of each flexible link's coordinates.
+    offsets: Vec<usize>,
+    link_damping: Vec<DMatrix<f64>>,
+    dof_names: Vec<String>,
+}
+
+impl FlexibleLinkAssembly {
+    /// Checks that every flexible link's interfaces lie on its joint axes and meet its neighbours.
+    pub fn new(
+        robot: &Robot,
+        inertia: &RobotInertia,
+        links: [LinkBody; NJ],
+        tcp: &Frame,
+        drives: DriveModel,
+    ) -> Result<Self, AssemblyError> {
+        let rigid = RigidLinkAssembly::new(robot, inertia, tcp, drives)?;
+        let zero = rigid.chain.frames(&Joints::zeros());
+        let flex = |i: usize| match &links[i] {
+            LinkBody::Flexible(f) => Some(f),
+            LinkBody::Rigid => None,
+        };
+        let iface = |f: &FlexibleLink, k: usize| Vector3::from(f.superelement.interface_positions[k]);
+        for (i, l) in links.iter().enumerate() {
+            if let LinkBody::Flexible(f) = l {
+                f.superelement.validate().map_err(|e| AssemblyError(format!("link {}: {e}", i + 1)))?;
+                if f.superelement.interface_positions.len() != 2 {
+                    return Err(AssemblyError(format!(
+                        "link {} ({}): a flexible link needs exactly 2 interfaces (proximal, distal), got {}",
+                        i + 1,
+                        f.superelement.name,
+                        f.superelement.interface_positions.len()
+                    )));
+                }
+            }
+        }
+        let tol = 1e-6;
+        let mut joint_points = [Vector3::zeros(); NJ];
+        for i in 0..NJ {
+            let own = flex(i).map(|f| iface(f, 0));
+            let prev = if i > 0 { flex(i - 1).map(|f| iface(f, 1)) } else { None };
+            let p = match (own, prev) {
+                (Some(a), Some(b)) => {
+                    if (a - b).norm() > tol {
+                        return Err(AssemblyError(format!(
+                            "joint {}: link {} distal interface {:?} and link {} proximal interface {:?} do not meet (zero pose, m)",
+                            i + 1,
+                            i,
+                            b.as_slice(),
+                            i + 1,
+                            a.as_slice()
+                        )));
+                    }
+                    a
+                }
+                (Some(a), None) | (None, Some(a)) => a,
+                (None, None) => zero.joint[i].p,
+            };
+            let (o, ax) = (zero.joint[i].p, zero.axis[i]);
+            let off = (p - o) - ax * ax.dot(&(p - o));
+            if off.norm() > tol {
+                return Err(AssemblyError(format!(
+                    "joint {}: the link interface at {:?} m (zero pose) is {:.3e} m off the joint axis",
+                    i + 1,
+                    p.as_slice(),
+                    off.norm()
+                )));
+            }
+            joint_points[i] = p;
+        }
+        let mut dof_names = rigid.dof_names.clone();
+        let mut offsets = Vec::new();
+        let mut link_damping = Vec::new();
+        for l in links.iter() {
+            offsets.push(dof_names.len());
+            if let LinkBody::Flexible(f) = l {
+                let se = &f.superelement;
+                let iname = &se.interface_names[1];
+                for c in ["ux", "uy", "uz", "rx", "ry", "rz"] {
+                    dof_names.push(format!("{} {iname} {c}", se.name));
+                }
+                for k in 0..se.n_modes() {
+                    dof_names.push(format!("{} mode {}", se.name, k + 1));
+                }
+                link_damping.push(se.damping_matrix(&f.modal_damping).map_err(|e| AssemblyError(format!("{}: {e}", se.name)))?);
+            } else {
+                link_damping.push(DMatrix::zeros(0, 0));
+            }
+        }
+        Ok(FlexibleLinkAssembly { rigid, links: links.to_vec(), zero, joint_points, offsets, link_damping, dof_names })
+    }
+
+    /// Number of generalized coordinates.
+    pub fn n_dof(&self) -> usize {
+        self.dof_names.len()
+    }
+
+    /// The rigid-link model with the same joints, drives and inertial data (the controller's model).
+    pub fn rigid(&self) -> &RigidLinkAssembly {
+        &self.rigid
+    }
+
+    /// The linear model at controller joint values `q` [rad].
+    pub fn model_at(&self, q: &Joints) -> LinearizedModel {
+        let n = self.n_dof();
+        let motors = self.rigid.drives.has_motor_coordinates();
+        let f = self.rigid.chain.frames(q);
+        let bodies = crate::rigid_body_dynamics::bodies_in_base(&f, &self.rigid.inertia);
+        let mut mass = DMatrix::zeros(n, n);
+        let mut damping = DMatrix::zeros(n, n);
+        let mut stiffness = DMatrix::zeros(n, n);
+        // placement of link i: x -> R_i (x - o0_i) + o_i
+        let place = |i: usize, x: &Vector3<f64>| -> Vector3<f64> {
+            f.joint[i].r * (self.zero.joint[i].r.transpose() * (x - self.zero.joint[i].p)) + f.joint[i].p
+        };
+        let mut node = DMatrix::zeros(6, n);
+        let mut node_p = place(0, &self.joint_points[0]);
+        for i in 0..NJ {
+            let ji = place(i, &self.joint_points[i]);
+            let mut prox = transfer(&node, &node_p, &ji);
+            for r in 0..3 {
+                prox[(3 + r, i)] += f.axis[i][r];
+                if motors {
+                    prox[(3 + r, NJ + i)] += f.axis[i][r];
+                }
+            }
+            match &self.links[i] {
+                LinkBody::Rigid => {
+                    // (bodies[5] holds link 6 with the payload)
+                    let m6 = point_mass_matrix(&bodies[i], &ji);
+                    mass += prox.transpose() * (DMatrix::from_fn(6, 6, |r, c| m6[(r, c)]) * &prox);
+                    node = prox;
+                    node_p = ji;
+                }
+                LinkBody::Flexible(fl) => {
+                    let se = &fl.superelement;
+                    let (nb, nm) = (se.n_boundary(), se.n_modes());
+                    let off = self.offsets[i];
+                    let mut dist = DMatrix::zeros(6, n);
+                    for r in 0..6 {
+                        dist[(r, off + r)] = 1.0;
+                    }
+                    // local (mesh-frame) coordinates from global: rotate node blocks by R_i'
+                    let rt = self.zero.joint[i].r * f.joint[i].r.transpose();
+                    let mut l = DMatrix::zeros(nb + nm, n);
+                    for (k, t) in [&prox, &dist].iter().enumerate() {
+                        for b in 0..2 {
+                            let blk = rt * t.rows(3 * b, 3);
+                            l.rows_mut(6 * k + 3 * b, 3).copy_from(&blk);
+                        }
+                    }
+                    for k in 0..nm {
+                        l[(nb + k, off + 6 + k)] = 1.0;
+                    }
+                    mass += l.transpose() * (&se.mass_matrix * &l);
+                    stiffness += l.transpose() * (&se.stiffness_matrix * &l);
+                    damping += l.transpose() * (&self.link_damping[i] * &l);
+                    node = dist;
+                    node_p = place(i, &Vector3::from(se.interface_positions[1]));
+                    if i + 1 == NJ {
+                        let payload = self.rigid.inertia.payload.transformed(&f.flange);
+                        let m6 = point_mass_matrix(&payload, &node_p);
+                        mass += node.transpose() * (DMatrix::from_fn(6, 6, |r, c| m6[(r, c)]) * &node);
+                    }
+                }
+            }
+        }
+        let tool = f.flange.compose(&self.rigid.tcp).p;
+        let tool_map = transfer(&node, &node_p, &tool).rows(0, 3).into_owned();
+        // joint springs, dampers, motors, control
+        for i in 0..NJ {
+            stiffness[(i, i)] += self.rigid.spring_stiffness[i];
+            damping[(i, i)] += self.rigid.spring_damping[i];
+        }
+        if motors {
+            let m_hat = self.rigid.link_mass_matrix(q) + Matrix6::from_diagonal(&self.rigid.rotor);
+            let (kc, cc) = self.rigid.drives.control_matrices(&m_hat);
+            for r in 0..NJ {
+                mass[(NJ + r, NJ + r)] += self.rigid.rotor[r];
+                for c in 0..NJ {
+                    stiffness[(NJ + r, NJ + c)] += kc[(r, c)];
+                    damping[(NJ + r, NJ + c)] += cc[(r, c)];
+                }
+            }
+        }
+        let sym = |a: DMatrix<f64>| (&a + a.transpose()) * 0.5;
+        LinearizedModel {
+            dof_names: self.dof_names.clone(),
+            mass: sym(mass),
+            damping: sym(damping),
+            stiffness: sym(stiffness),
+            tool_map,
+        }
+    }
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
 mod tests {
@@ -347,5 +629,124 @@ mod tests {
         let izz = b.inertia[(2, 2)] + b.mass * (b.com.x * b.com.x + b.com.y * b.com.y);
         assert!((m.mass[(0, 0)] - izz).abs() < 1e-9 * izz);
         assert!(m.mass.view((1, 1), (5, 5)).amax() == 0.0, "massless distal bodies");
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod flexible_tests {
+    use super::*;
+    use crate::fe::gp225_links::gp225_link_estimates;
+    use crate::modal_analysis::modal_analysis;
+
+    fn oracle_q() -> Joints {
+        Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians())
+    }
+
+    fn tcp() -> Frame {
+        Frame { r: Matrix3::identity(), p: Vector3::new(0.0, 0.0, 0.3) }
+    }
+
+    fn links(stiffening: f64) -> [LinkBody; NJ] {
+        let mut est = gp225_link_estimates();
+        for e in est.iter_mut() {
+            e.material.youngs_modulus *= stiffening;
+        }
+        let opts = CraigBamptonOptions { max_modes: 4, ..Default::default() };
+        flexible_links_from_estimates(&est, 6, &opts, 0.02).unwrap()
+    }
+
+    /// The rigid-link model with the superelements' own rigid-body inertia (same mass distribution).
+    fn rigid_twin(robot: &Robot, links: &[LinkBody; NJ]) -> RobotInertia {
+        let base = RobotInertia::gp225(robot);
+        let bodies: [RigidBodyInertia; NJ] = std::array::from_fn(|i| match &links[i] {
+            LinkBody::Flexible(f) => {
+                RigidBodyInertia::from_translation_rotation_mass(&f.superelement.rigid_body_mass([0.0; 3])).unwrap()
+            }
+            LinkBody::Rigid => unreachable!(),
+        });
+        RobotInertia::from_zero_pose_bodies(robot, &bodies, base.payload, base.rotor_inertia, base.gear_ratio, "twin")
+    }
+
+    fn frequencies(m: &LinearizedModel, k: usize) -> Vec<f64> {
+        modal_analysis(m).unwrap().frequencies_hz.into_iter().take(k).collect()
+    }
+
+    #[test]
+    fn all_rigid_links_reproduce_the_rigid_link_model() {
+        let robot = Robot::gp225();
+        let inertia = RobotInertia::gp225(&robot);
+        let q = Joints::from_fn(|i, _| [23.0f64, -41.0, 57.0, 130.0, -77.0, 211.0][i].to_radians());
+        for drives in [DriveModel::BrakesLocked, DriveModel::ComputedTorque(ComputedTorqueGains::default())] {
+            let rigid = RigidLinkAssembly::new(&robot, &inertia, &tcp(), drives).unwrap().model_at(&q);
+            let all = std::array::from_fn(|_| LinkBody::Rigid);
+            let flex = FlexibleLinkAssembly::new(&robot, &inertia, all, &tcp(), drives).unwrap().model_at(&q);
+            assert_eq!(flex.dof_names, rigid.dof_names);
+            for (a, b) in [
+                (&flex.mass, &rigid.mass),
+                (&flex.stiffness, &rigid.stiffness),
+                (&flex.damping, &rigid.damping),
+                (&flex.tool_map, &rigid.tool_map),
+            ] {
+                assert!((a - b).amax() <= 1e-10 * b.amax(), "{}", (a - b).amax());
+            }
+        }
+    }
+
+    #[test]
+    fn stiff_links_tend_to_the_rigid_link_frequencies() {
+        let robot = Robot::gp225();
+        let q = oracle_q();
+        let mut prev = f64::INFINITY;
+        for stiffening in [1.0, 1e2, 1e4] {
+            let l = links(stiffening);
+            let inertia = rigid_twin(&robot, &l);
+            let rigid = RigidLinkAssembly::new(&robot, &inertia, &tcp(), DriveModel::BrakesLocked).unwrap().model_at(&q);
+            let fr = frequencies(&rigid, 6);
+            let asm = FlexibleLinkAssembly::new(&robot, &inertia, l, &tcp(), DriveModel::BrakesLocked).unwrap();
+            let model = asm.model_at(&q);
+            model.validate().unwrap();
+            let ff = frequencies(&model, 6);
+            // flexibility only lowers the frequencies (the rigid model is the flexible one constrained)
+            let mut worst = 0.0f64;
+            for i in 0..6 {
+                assert!(ff[i] <= fr[i] * (1.0 + 1e-9), "E x {stiffening}: mode {i}: {} above rigid {}", ff[i], fr[i]);
+                worst = worst.max(1.0 - ff[i] / fr[i]);
+            }
+            eprintln!("E x {stiffening}: rigid {fr:?} flexible {ff:?}");
+            assert!(worst < prev, "not converging: {worst} after {prev}");
+            prev = worst;
+            if stiffening == 1e4 {
+                assert!(worst < 1e-3, "E x 1e4: {worst}");
+            }
+        }
+    }
+
+    #[test]
+    fn flexible_static_compliance_exceeds_the_joint_compliance() {
+        let robot = Robot::gp225();
+        let q = oracle_q();
+        let l = links(1.0);
+        let inertia = rigid_twin(&robot, &l);
+        let static_c =
+            |m: &LinearizedModel| &m.tool_map * m.stiffness.clone().cholesky().unwrap().inverse() * m.tool_map.transpose();
+        let rigid = RigidLinkAssembly::new(&robot, &inertia, &tcp(), DriveModel::BrakesLocked).unwrap().model_at(&q);
+        let flex = FlexibleLinkAssembly::new(&robot, &inertia, l, &tcp(), DriveModel::BrakesLocked).unwrap().model_at(&q);
+        let extra = static_c(&flex) - static_c(&rigid);
+        let e = extra.symmetric_eigen().eigenvalues;
+        assert!(e.iter().all(|&v| v >= -1e-12 * static_c(&rigid).amax()), "{e:?}");
+        assert!(e.amax() > 0.0);
+    }
+
+    #[test]
+    fn misplaced_interfaces_are_rejected() {
+        let robot = Robot::gp225();
+        let inertia = RobotInertia::gp225(&robot);
+        let mut l = links(1.0);
+        if let LinkBody::Flexible(f) = &mut l[2] {
+            f.superelement.interface_positions[0][2] += 0.01;
+        }
+        let err = FlexibleLinkAssembly::new(&robot, &inertia, l, &tcp(), DriveModel::BrakesLocked).unwrap_err();
+        assert!(err.0.contains("do not meet"), "{err}");
     }
 }

@@ -107,7 +107,10 @@ fn rigid_link_gp225_matches_pinocchio() {
             eprintln!("oracle pose, robomach [Hz]: {ours:.4?}");
         }
     }
-    eprintln!("Pinocchio {}: max |dM| / max |M| = {worst_m:.2e}, max relative frequency difference = {worst_f:.2e}", res["pinocchio"]);
+    eprintln!(
+        "Pinocchio {}: max |dM| / max |M| = {worst_m:.2e}, max relative frequency difference = {worst_f:.2e}",
+        res["pinocchio"]
+    );
     assert!(worst_m < 1e-9, "mass matrix differs from Pinocchio's by {worst_m:.3e} (relative)");
     assert!(worst_f < 1e-3, "natural frequencies differ from Pinocchio's by {worst_f:.3e} (relative)");
 }
