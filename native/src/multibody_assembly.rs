@@ -72,8 +72,11 @@ impl ComputedTorqueGains {
     /// `zeta_c = 1` (critically damped error dynamics `e'' + 2 zeta w e' + w^2 e = 0`). The figure
     /// is set by the servo stiffness it gives against the transmission springs (`w_c^2 M^_ii` is
     /// 10-1000 times `k_i` on the GP225, so the servo adds little compliance) and by the unloaded
-    /// tracking error of the closed loop (the motor-side error to a finishing-path reference, see
-    /// the test `computed_torque_tracks_a_finishing_reference_to_micrometres`).
+    /// tracking error of the closed loop. Tuning case (test
+    /// `computed_torque_tracks_a_finishing_reference_to_micrometres`): a 10 mm radius finishing
+    /// circle at 2500 mm/min (0.66 Hz) at the data.md oracle pose, no load, rigid-model feedforward;
+    /// the motor-side error seen at the tool is 0.24 um with 20 Hz (22 um with a 2 Hz loop; it
+    /// falls as `1 / w_c^2`), and 1.4 um for a 2 Hz, 2 mm wiggle.
     pub fn micrometre_tracking() -> Self {
         ComputedTorqueGains { bandwidth_hz: 20.0, damping_ratio: 1.0 }
     }
@@ -607,6 +610,67 @@ mod tests {
         let mut other = a.model_at(&Joints::zeros());
         a.update(&q, &mut other);
         assert_eq!(other, ctl);
+    }
+
+    /// Motor-side tracking error at the tool, `|J_v e|` [m], for a harmonic reference at `f_hz` with
+    /// tool-space amplitude `ref_tool` (complex 3-vector [m]) under Eq. 12 with its rigid-model
+    /// feedforward `tau = M^ (r'' + K_d r' + K_p r) - M^ (K_d m' + K_p m)`: the closed loop
+    /// `(K - w^2 M + i w C) u = [0; M^ (K_p + i w K_d - w^2) r]`, `e = m - r`.
+    fn tracking_error(gains: ComputedTorqueGains, f_hz: f64, ref_tool: [nalgebra::Complex<f64>; 3]) -> f64 {
+        use nalgebra::Complex;
+        let a = assembly(DriveModel::ComputedTorque(gains));
+        let q = oracle_q();
+        let model = a.model_at(&q);
+        let mut jac = Matrix6::zeros();
+        a.chain().tool_jacobian(&q, a.tcp(), &mut jac);
+        // joint reference: tool translation along ref_tool, tool orientation fixed
+        let jinv = jac.try_inverse().unwrap();
+        let re = jinv * nalgebra::Vector6::new(ref_tool[0].re, ref_tool[1].re, ref_tool[2].re, 0.0, 0.0, 0.0);
+        let im = jinv * nalgebra::Vector6::new(ref_tool[0].im, ref_tool[1].im, ref_tool[2].im, 0.0, 0.0, 0.0);
+        let r: Vec<Complex<f64>> = (0..6).map(|i| Complex::new(re[i], im[i])).collect();
+        let w = 2.0 * std::f64::consts::PI * f_hz;
+        let (kp, kd) = gains.kp_kd();
+        let m_hat = a.link_mass_matrix(&q) + Matrix6::from_diagonal(&a.inertia().reflected_rotor_inertia());
+        let gain = Complex::new(kp - w * w, w * kd);
+        let n = model.n_dof();
+        let dyn_k = DMatrix::from_fn(n, n, |i, j| {
+            Complex::new(model.stiffness[(i, j)] - w * w * model.mass[(i, j)], w * model.damping[(i, j)])
+        });
+        let rhs = nalgebra::DVector::from_fn(n, |i, _| {
+            if i < 6 { Complex::new(0.0, 0.0) } else { (0..6).map(|j| r[j] * m_hat[(i - 6, j)] * gain).sum() }
+        });
+        let u = dyn_k.lu().solve(&rhs).unwrap();
+        let e: Vec<Complex<f64>> = (0..6).map(|i| u[6 + i] - r[i]).collect();
+        (0..3).map(|c| (0..6).map(|j| e[j] * jac[(c, j)]).sum::<Complex<f64>>().norm_sqr()).sum::<f64>().sqrt()
+    }
+
+    #[test]
+    fn computed_torque_tracks_a_finishing_reference_to_micrometres() {
+        // The tuning case: a finishing circle of radius 10 mm at 2500 mm/min (published case 2 feed),
+        // i.e. 0.66 Hz, in the xy plane at the oracle pose, no process load. With the rigid-model
+        // feedforward the error comes only from the elastic joints the controller's model ignores
+        // (low-frequency limit e ~ w^4 K_p^-1 M^-1 M K_s^-1 M r): it falls as 1/w_c^2.
+        use nalgebra::Complex;
+        let radius = 0.010;
+        let f = 2500.0 / 60.0 / 1000.0 / (2.0 * std::f64::consts::PI * radius);
+        let circle = [Complex::new(radius, 0.0), Complex::new(0.0, radius), Complex::new(0.0, 0.0)];
+        let tuned = tracking_error(ComputedTorqueGains::micrometre_tracking(), f, circle);
+        assert!(tuned < 1e-6, "default gains: {:.3} um", tuned * 1e6);
+        let soft = tracking_error(ComputedTorqueGains { bandwidth_hz: 2.0, damping_ratio: 1.0 }, f, circle);
+        assert!(soft > 10.0 * tuned && soft > 1e-6, "2 Hz loop: {:.3} um vs {:.3} um", soft * 1e6, tuned * 1e6);
+        // and a faster 2 Hz, 2 mm repositioning wiggle stays in the micrometre range
+        let wiggle = tracking_error(
+            ComputedTorqueGains::micrometre_tracking(),
+            2.0,
+            [Complex::new(0.002, 0.0), Complex::new(0.0, 0.0), Complex::new(0.0, 0.0)],
+        );
+        assert!(wiggle < 5e-6, "2 Hz wiggle: {:.3} um", wiggle * 1e6);
+        eprintln!(
+            "tracking error at the tool: circle {:.4} um (20 Hz loop), {:.3} um (2 Hz loop); 2 Hz wiggle {:.3} um",
+            tuned * 1e6,
+            soft * 1e6,
+            wiggle * 1e6
+        );
     }
 
     #[test]
