@@ -243,3 +243,56 @@ fn robot_programs_feed_the_digital_model() {
         assert!(rows[1..].iter().filter(|r| r[cutting] == "TRUE").count() > 100, "{prog}");
     }
 }
+
+#[test]
+fn modes_writes_the_frequency_table_and_files() {
+    let out = scratch("modes");
+    let o = robomach(&["modes", "--q-deg", "0,30,0,0,-60,0", "--out", out.to_str().unwrap()]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    assert!(stdout.contains("f [Hz]") && stdout.contains("ESTIMATES"), "{stdout}");
+    let rows = csv(&out.join("modes.csv"));
+    assert_eq!(rows.len(), 7, "six joint-spring modes");
+    let f = column(&rows, "frequency [Hz]");
+    let freqs: Vec<f64> = rows[1..].iter().map(|r| r[f].parse().unwrap()).collect();
+    // a large robot's first modes lie at roughly 4-40 Hz (digital-model.md section 4), ascending
+    assert!(freqs.windows(2).all(|w| w[0] <= w[1]) && freqs[0] > 4.0 && freqs[5] < 40.0, "{freqs:?}");
+    let share = column(&rows, "static tool compliance share [%]");
+    let total: f64 = rows[1..].iter().map(|r| r[share].parse::<f64>().unwrap()).sum();
+    assert!((total - 100.0).abs() < 1e-6, "shares add up to 100 %: {total}");
+    let shapes = csv(&out.join("mode-shapes.csv"));
+    assert_eq!(shapes.len(), 7);
+    assert_eq!(shapes[1][0], "S spring");
+    let wb: Xlsx<_> = open_workbook(out.join("modes.xlsx")).unwrap();
+    assert_eq!(wb.sheet_names(), vec!["Modes".to_string(), "Mode shapes".to_string()]);
+    // flexible links and computed-torque control run too; bad input is a clear error
+    let o =
+        robomach(&["modes", "--links", "flexible", "--drives", "computed-torque", "--out", out.join("flex").to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let o = robomach(&["modes", "--drives", "brakes", "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).1.contains("--drives"), "{:?}", text(&o));
+}
+
+#[test]
+fn frf_writes_magnitude_and_phase_per_component() {
+    let out = scratch("frf");
+    let o = robomach(&["frf", "--f-min-hz", "0", "--f-max-hz", "100", "--points", "201", "--out", out.to_str().unwrap()]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    let rows = csv(&out.join("frf.csv"));
+    assert_eq!(rows.len(), 202);
+    assert_eq!(rows[0].len(), 19);
+    // static end: data.md oracle 1/C_yy = 156.4 N/mm -> |H_yy(0)| = 6.394 um/N, phase 0
+    let yy = column(&rows, "|Hyy| [um/N]");
+    let h0: f64 = rows[1][yy].parse().unwrap();
+    assert!((h0 - 1e3 / 156.4).abs() < 4e-4 * h0, "{h0}");
+    let ph = column(&rows, "phase Hyy [deg]");
+    assert!(rows[1][ph].parse::<f64>().unwrap().abs() < 1e-9);
+    // the receptance peaks near the first mode (4.4 Hz) far above the static value
+    let peak = rows[1..].iter().map(|r| r[yy].parse::<f64>().unwrap()).fold(0.0, f64::max);
+    assert!(peak > 5.0 * h0, "{peak} vs {h0}");
+    let mut wb: Xlsx<_> = open_workbook(out.join("frf.xlsx")).unwrap();
+    let sheet = wb.worksheet_range("FRF").unwrap();
+    assert!(sheet.height() > 201);
+    assert!(matches!(sheet.get_value((sheet.height() as u32 - 1, 0)), Some(Data::Float(v)) if (*v - 100.0).abs() < 1e-9));
+}

@@ -86,7 +86,7 @@ pub fn receptance_at(model: &LinearizedModel, omega: f64, ws: &mut ReceptanceWor
                 piv = i;
             }
         }
-        if !(best.sqrt() > 1e-14 * scale) {
+        if best.sqrt() <= 1e-14 * scale || best.is_nan() {
             return Err(singular());
         }
         if piv != k {

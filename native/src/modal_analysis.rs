@@ -105,7 +105,7 @@ fn stiffness_factor_eigen(k: &DMatrix<f64>, m: &DMatrix<f64>) -> Option<(Vec<f64
     let a = (&a + a.transpose()) * 0.5;
     let eig = nalgebra::SymmetricEigen::new(a);
     let mu_max = eig.eigenvalues.amax();
-    if !(mu_max > 0.0) || eig.eigenvalues.iter().any(|&mu| mu <= 1e-15 * mu_max) {
+    if mu_max.is_nan() || mu_max <= 0.0 || eig.eigenvalues.iter().any(|&mu| mu <= 1e-15 * mu_max) {
         return None;
     }
     let mut order: Vec<usize> = (0..n).collect();

@@ -262,7 +262,7 @@ pub enum LinkBody {
     /// A rigid body.
     Rigid,
     /// A flexible link (digital-model.md section 3).
-    Flexible(FlexibleLink),
+    Flexible(Box<FlexibleLink>),
 }
 
 /// A flexible link: its superelement and modal damping.
@@ -293,9 +293,29 @@ pub fn flexible_links_from_estimates(
     for (i, e) in estimates.iter().enumerate() {
         let model = e.beam_link(beam_elements).map_err(|err| AssemblyError(format!("{}: {err}", e.name)))?;
         let superelement = craig_bampton(&model, options).map_err(|err| AssemblyError(format!("{}: {err}", e.name)))?;
-        links[i] = LinkBody::Flexible(FlexibleLink { superelement, modal_damping: vec![zeta] });
+        links[i] = LinkBody::Flexible(Box::new(FlexibleLink { superelement, modal_damping: vec![zeta] }));
     }
     Ok(links)
+}
+
+/// Damping of a superelement acting on its modal coordinates only: `C_r = diag(0, 2 zeta_k w_k)`.
+/// Eq. 8 (`C = M Phi diag(2 zeta w) Phi' M`) is meant for modes M-orthogonal to the rigid-body
+/// motion; the fixed-interface modes of a Craig-Bampton link are not (`Phi_r' M_r R != 0`, their
+/// participation factors), so Eq. 8 in reduced coordinates
+/// ([`Superelement::damping_matrix`]) would also damp the link's rigid-body motion, i.e. the
+/// robot's joint modes (hundreds of % of critical on the GP225). With this form a rigid motion of
+/// the link (`eta = 0`) is undamped and each fixed-interface mode keeps the ratio zeta_k.
+fn modal_coordinate_damping(se: &Superelement, zeta: &[f64]) -> Result<DMatrix<f64>, AssemblyError> {
+    let (nb, nm) = (se.n_boundary(), se.n_modes());
+    if !(zeta.len() == nm || zeta.len() == 1) || zeta.iter().any(|z| !(z.is_finite() && *z >= 0.0)) {
+        return Err(AssemblyError(format!("{}: need 1 or {nm} non-negative modal damping ratios, got {zeta:?}", se.name)));
+    }
+    let mut c = DMatrix::zeros(nb + nm, nb + nm);
+    for k in 0..nm {
+        let z = zeta[if zeta.len() == 1 { 0 } else { k }];
+        c[(nb + k, nb + k)] = 2.0 * z * 2.0 * std::f64::consts::PI * se.modal_frequencies_hz[k];
+    }
+    Ok(c)
 }
 
 /// Mass of a rigid body about the point `p` in (translation, rotation) coordinates of that point
@@ -424,7 +444,7 @@ impl FlexibleLinkAssembly {
                 for k in 0..se.n_modes() {
                     dof_names.push(format!("{} mode {}", se.name, k + 1));
                 }
-                link_damping.push(se.damping_matrix(&f.modal_damping).map_err(|e| AssemblyError(format!("{}: {e}", se.name)))?);
+                link_damping.push(modal_coordinate_damping(se, &f.modal_damping)?);
             } else {
                 link_damping.push(DMatrix::zeros(0, 0));
             }
@@ -800,6 +820,31 @@ mod flexible_tests {
         let e = extra.symmetric_eigen().eigenvalues;
         assert!(e.iter().all(|&v| v >= -1e-12 * static_c(&rigid).amax()), "{e:?}");
         assert!(e.amax() > 0.0);
+    }
+
+    #[test]
+    fn link_damping_leaves_rigid_link_motion_undamped() {
+        // Joint motion with rigid links (all link coordinates following rigidly) must see only the
+        // joint dampers: the flexible model's damping on the rigid-link subspace equals the
+        // rigid-link model's.
+        let robot = Robot::gp225();
+        let q = oracle_q();
+        let l = links(1.0);
+        let inertia = rigid_twin(&robot, &l);
+        let rigid = RigidLinkAssembly::new(&robot, &inertia, &tcp(), DriveModel::BrakesLocked).unwrap().model_at(&q);
+        let asm = FlexibleLinkAssembly::new(&robot, &inertia, l, &tcp(), DriveModel::BrakesLocked).unwrap();
+        let flex = asm.model_at(&q);
+        // rigid-link subspace: static condensation of the link coordinates under joint deflections
+        // (the link coordinates that make K stationary, i.e. the stress-free rigid motion)
+        let n = flex.n_dof();
+        let kll = flex.stiffness.view((6, 6), (n - 6, n - 6)).into_owned();
+        let klj = flex.stiffness.view((6, 0), (n - 6, 6)).into_owned();
+        let mut t = DMatrix::zeros(n, 6);
+        t.view_mut((0, 0), (6, 6)).copy_from(&DMatrix::identity(6, 6));
+        let x = -kll.cholesky().unwrap().solve(&klj);
+        t.view_mut((6, 0), (n - 6, 6)).copy_from(&x);
+        let c = t.transpose() * &flex.damping * &t;
+        assert!((&c - &rigid.damping).amax() <= 1e-6 * rigid.damping.amax(), "{c}");
     }
 
     #[test]

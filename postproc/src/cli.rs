@@ -13,6 +13,8 @@ use robomach::milling_forces::Material;
 use robomach::robot::{Frame, Joints, NJ, Robot};
 use std::path::{Path, PathBuf};
 
+pub use crate::modal_output::{frf, modes};
+
 /// The URDF loader used by job files.
 pub fn urdf_loader() -> impl Fn(&Path, Option<&str>, Option<[f64; NJ]>) -> Result<Robot, String> {
     |path: &Path, tip: Option<&str>, stiffness: Option<[f64; NJ]>| {

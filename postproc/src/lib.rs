@@ -15,6 +15,7 @@ pub mod diagnostics;
 pub mod excel_interchange;
 pub mod gcode;
 pub mod job;
+pub mod modal_output;
 pub mod nc;
 pub mod optimize;
 pub mod progress;

@@ -76,8 +76,75 @@ enum Command {
         #[arg(long, default_value = "robomach-out/stiffness-map")]
         out: PathBuf,
     },
+    /// Natural frequencies and mode shapes at one pose (Eq. 7); writes modes.csv, mode-shapes.csv, modes.xlsx.
+    Modes {
+        #[command(flatten)]
+        model: DynamicModelArgs,
+        /// Modes shown in the table (all are written to the files).
+        #[arg(long, default_value_t = 12)]
+        count: usize,
+        /// Output directory.
+        #[arg(long, default_value = "robomach-out/modes")]
+        out: PathBuf,
+    },
+    /// 3x3 tool-point receptance FRF at one pose; writes frf.csv and frf.xlsx (um/N, deg).
+    Frf {
+        #[command(flatten)]
+        model: DynamicModelArgs,
+        /// Lowest frequency [Hz].
+        #[arg(long, default_value_t = 1.0)]
+        f_min_hz: f64,
+        /// Highest frequency [Hz].
+        #[arg(long, default_value_t = 200.0)]
+        f_max_hz: f64,
+        /// Number of frequencies.
+        #[arg(long, default_value_t = 400)]
+        points: usize,
+        /// Log-spaced frequencies.
+        #[arg(long)]
+        log: bool,
+        /// Output directory.
+        #[arg(long, default_value = "robomach-out/frf")]
+        out: PathBuf,
+    },
     /// List the built-in work materials.
     Materials,
+}
+
+/// The dynamic model at a pose (`modes`, `frf`).
+#[derive(clap::Args, Debug)]
+struct DynamicModelArgs {
+    /// Take robot and tool from this job file (default: the GP225 preset, tool 300 mm).
+    #[arg(long)]
+    job: Option<PathBuf>,
+    /// Controller joint values [deg], comma-separated.
+    #[arg(long, default_value = "0,30,0,0,-60,0", allow_hyphen_values = true)]
+    q_deg: String,
+    /// Motors: "locked" (brakes) or "computed-torque" (PD on motor-side positions, Eq. 12-13).
+    #[arg(long, default_value = "locked")]
+    drives: String,
+    /// Computed-torque loop bandwidth [Hz].
+    #[arg(long, default_value_t = 20.0)]
+    bandwidth_hz: f64,
+    /// Links: "rigid" or "flexible" (GP225 link estimates as Craig-Bampton superelements).
+    #[arg(long, default_value = "rigid")]
+    links: String,
+    /// Fixed-interface modes per flexible link.
+    #[arg(long, default_value_t = 4)]
+    link_modes: usize,
+}
+
+impl DynamicModelArgs {
+    fn options(self) -> robomach_postproc::modal_output::ModelOptions {
+        robomach_postproc::modal_output::ModelOptions {
+            job: self.job,
+            q_deg: self.q_deg,
+            drives: self.drives,
+            bandwidth_hz: self.bandwidth_hz,
+            links: self.links,
+            link_modes: self.link_modes,
+        }
+    }
 }
 
 fn main() -> ExitCode {
@@ -89,6 +156,10 @@ fn main() -> ExitCode {
         Command::Optimize { job, out } => cli::optimize(&job, out.as_deref(), !args.quiet),
         Command::StiffnessMap { job, box_mm, spacing_mm, best_spin, out } => {
             cli::stiffness_map(job.as_deref(), &box_mm, spacing_mm, best_spin, &out, !args.quiet)
+        }
+        Command::Modes { model, count, out } => cli::modes(&model.options(), count, &out),
+        Command::Frf { model, f_min_hz, f_max_hz, points, log, out } => {
+            cli::frf(&model.options(), &robomach_postproc::modal_output::Sweep { f_min_hz, f_max_hz, points, log }, &out)
         }
         Command::Materials => cli::materials(),
     };
