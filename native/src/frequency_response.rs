@@ -75,43 +75,56 @@ pub fn receptance_at(model: &LinearizedModel, omega: f64, ws: &mut ReceptanceWor
     }
     let scale = a.columns(0, n).iter().fold(0.0f64, |s, z| s.max(z.norm()));
     let singular = || FrfError::Singular { frequency_hz: omega / (2.0 * std::f64::consts::PI) };
-    // forward elimination with partial pivoting
+    // Column-oriented elimination on the column-major storage (contiguous inner loops): column k
+    // keeps the multipliers, columns k+1.. (the RHS included) are updated.
+    let d = a.as_mut_slice();
+    let zero = C64::new(0.0, 0.0);
     for k in 0..n {
+        let col_k = k * n;
         let mut piv = k;
-        let mut best = a[(k, k)].norm_sqr();
+        let mut best = d[col_k + k].norm_sqr();
         for i in k + 1..n {
-            let v = a[(i, k)].norm_sqr();
+            let v = d[col_k + i].norm_sqr();
             if v > best {
                 best = v;
                 piv = i;
             }
         }
-        if best.sqrt() <= 1e-14 * scale || best.is_nan() {
+        if best.is_nan() || best.sqrt() <= 1e-14 * scale {
             return Err(singular());
         }
         if piv != k {
-            a.swap_rows(k, piv);
+            for j in k..n + 3 {
+                d.swap(j * n + k, j * n + piv);
+            }
         }
-        let inv = C64::new(1.0, 0.0) / a[(k, k)];
+        let inv = C64::new(1.0, 0.0) / d[col_k + k];
         for i in k + 1..n {
-            let f = a[(i, k)] * inv;
-            if f == C64::new(0.0, 0.0) {
+            d[col_k + i] *= inv;
+        }
+        let (left, right) = d.split_at_mut((k + 1) * n);
+        let l = &left[col_k + k + 1..col_k + n];
+        for col in right.chunks_exact_mut(n) {
+            let akj = col[k];
+            if akj == zero {
                 continue;
             }
-            for j in k + 1..n + 3 {
-                let t = a[(k, j)];
-                a[(i, j)] -= f * t;
+            for (x, li) in col[k + 1..].iter_mut().zip(l) {
+                *x -= li * akj;
             }
         }
     }
-    // back substitution, X in the last three columns
-    for c in n..n + 3 {
+    // back substitution of the three right-hand sides (column-oriented)
+    for c in 0..3 {
+        let (mat, rhs) = d.split_at_mut(n * n);
+        let b = &mut rhs[c * n..(c + 1) * n];
         for i in (0..n).rev() {
-            let mut s = a[(i, c)];
-            for j in i + 1..n {
-                s -= a[(i, j)] * a[(j, c)];
+            let col = &mat[i * n..i * n + i + 1];
+            let x = b[i] / col[i];
+            b[i] = x;
+            for (br, ar) in b[..i].iter_mut().zip(&col[..i]) {
+                *br -= ar * x;
             }
-            a[(i, c)] = s / a[(i, i)];
         }
     }
     let mut h = Matrix3::from_element(C64::new(0.0, 0.0));

@@ -816,6 +816,10 @@ mod flexible_tests {
             |m: &LinearizedModel| &m.tool_map * m.stiffness.clone().cholesky().unwrap().inverse() * m.tool_map.transpose();
         let rigid = RigidLinkAssembly::new(&robot, &inertia, &tcp(), DriveModel::BrakesLocked).unwrap().model_at(&q);
         let flex = FlexibleLinkAssembly::new(&robot, &inertia, l, &tcp(), DriveModel::BrakesLocked).unwrap().model_at(&q);
+        // the FRF solver's static end on the 66-DOF model (pivoted elimination) equals D K^-1 D'
+        let h0 = crate::frequency_response::tool_receptance(&flex, &[0.0]).unwrap()[0];
+        let c = static_c(&flex);
+        assert!((0..9).all(|k| (h0[(k / 3, k % 3)].re - c[(k / 3, k % 3)]).abs() <= 1e-9 * c.amax()));
         let extra = static_c(&flex) - static_c(&rigid);
         let e = extra.symmetric_eigen().eigenvalues;
         assert!(e.iter().all(|&v| v >= -1e-12 * static_c(&rigid).amax()), "{e:?}");
