@@ -29,4 +29,5 @@ pub mod quasi_static;
 pub mod robot;
 pub mod sparse_eigen;
 pub mod stiffness_map;
+pub mod time_integration;
 pub mod toolpath;
