@@ -19,6 +19,7 @@ pub mod craig_bampton;
 pub mod deviation;
 pub mod fe;
 pub mod feed_schedule;
+pub mod harmonic_response;
 pub mod inverse_kinematics;
 pub mod joint_compliance;
 pub mod kinematics;
