@@ -318,7 +318,7 @@ mod tests {
             let ripple = res.ripple.norm();
             let err = ws.samples.iter().zip(&reference).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
             // Mean: the static response (to 1e-9); samples with K = 4N = 160 harmonics: within 1e-6 of
-            // the ripple and 1e-8 of the mean (measured 3.5e-7 / 4e-7 of the ripple).
+            // the ripple and of the mean (measured 3.5e-7 / 4e-7 of the ripple).
             let mean_t = reference.iter().sum::<Vector3<f64>>() / 40.0;
             assert!((res.stats.mean - mean_t).norm() < 1e-9 * mean_t.norm(), "{freq} Hz mean");
             assert!(
