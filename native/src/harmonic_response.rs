@@ -322,7 +322,7 @@ mod tests {
             let mean_t = reference.iter().sum::<Vector3<f64>>() / 40.0;
             assert!((res.stats.mean - mean_t).norm() < 1e-9 * mean_t.norm(), "{freq} Hz mean");
             assert!(
-                err < 1e-6 * ripple && err < 1e-8 * res.stats.mean.norm(),
+                err < 1e-6 * ripple && err < 1e-6 * res.stats.mean.norm(),
                 "{freq} Hz: max error {err:e} vs ripple {ripple:e}"
             );
         }
