@@ -18,8 +18,9 @@
 //! groups (`K` a multiple of `N`) the error falls as `K^-3` (test); [`harmonics_for`] picks `K = 4N`.
 
 use crate::deviation::PeriodStats;
+use crate::frequency_response::{FrfError, ReceptanceWorkspace, receptance_at};
 use crate::linearized_model::LinearizedModel;
-use nalgebra::{Complex, DMatrix, Matrix3, Vector3};
+use nalgebra::{Complex, Matrix3, Vector3};
 use std::f64::consts::TAU;
 
 type C64 = Complex<f64>;
@@ -35,7 +36,7 @@ pub struct PeriodicResponse {
     pub peak_norm: f64,
 }
 
-/// Reusable buffers of [`periodic_response`] and [`DirectReceptance`].
+/// Reusable buffers of [`periodic_response`].
 #[derive(Debug, Clone, Default)]
 pub struct HarmonicWorkspace {
     /// Force harmonics c_1..c_K.
@@ -133,110 +134,43 @@ pub fn periodic_response(
     PeriodicResponse { stats: PeriodStats { mean, peak }, ripple, peak_norm }
 }
 
-/// The tool receptance `H(w) = D Z(w)^-1 D^T`, `Z = K - w^2 M + i w C`, of a [`LinearizedModel`]
-/// by a direct solve of the dynamic stiffness (complex Gaussian elimination with partial pivoting
-/// on reused buffers; no allocation per call). `frequency_response` holds the analysis-grade FRF;
-/// this is the minimal kernel the per-point harmonic loop needs.
-#[derive(Debug, Clone)]
-pub struct DirectReceptance {
-    z: DMatrix<C64>,
-    x: DMatrix<C64>,
-}
-
-impl DirectReceptance {
-    /// Buffers for models of `n` coordinates.
-    pub fn new(n: usize) -> Self {
-        DirectReceptance { z: DMatrix::zeros(n, n), x: DMatrix::zeros(n, 3) }
-    }
-
-    /// `H(w)` [m/N] of `model` at `w` [rad/s]; NaN entries if `Z(w)` is singular.
-    pub fn receptance(&mut self, model: &LinearizedModel, w: f64) -> Matrix3<C64> {
-        let n = model.n_dof();
-        if self.z.nrows() != n {
-            *self = DirectReceptance::new(n);
-        }
-        for c in 0..n {
-            for r in 0..n {
-                self.z[(r, c)] = C64::new(model.stiffness[(r, c)] - w * w * model.mass[(r, c)], w * model.damping[(r, c)]);
-            }
-            for j in 0..3 {
-                self.x[(c, j)] = C64::new(model.tool_map[(j, c)], 0.0);
-            }
-        }
-        // Forward elimination with partial pivoting.
-        for col in 0..n {
-            let p = (col..n).max_by(|&a, &b| self.z[(a, col)].norm_sqr().total_cmp(&self.z[(b, col)].norm_sqr())).unwrap_or(col);
-            if self.z[(p, col)].norm_sqr() == 0.0 {
-                return Matrix3::from_element(C64::new(f64::NAN, f64::NAN));
-            }
-            if p != col {
-                self.z.swap_rows(p, col);
-                self.x.swap_rows(p, col);
-            }
-            let inv = C64::new(1.0, 0.0) / self.z[(col, col)];
-            for r in col + 1..n {
-                let factor = self.z[(r, col)] * inv;
-                if factor == C64::new(0.0, 0.0) {
-                    continue;
-                }
-                for c in col..n {
-                    let v = self.z[(col, c)];
-                    self.z[(r, c)] -= factor * v;
-                }
-                for j in 0..3 {
-                    let v = self.x[(col, j)];
-                    self.x[(r, j)] -= factor * v;
-                }
-            }
-        }
-        // Back substitution.
-        for row in (0..n).rev() {
-            for j in 0..3 {
-                let mut s = self.x[(row, j)];
-                for c in row + 1..n {
-                    s -= self.z[(row, c)] * self.x[(c, j)];
-                }
-                self.x[(row, j)] = s / self.z[(row, row)];
-            }
-        }
-        let mut h = Matrix3::<C64>::zeros();
-        for i in 0..3 {
-            for j in 0..3 {
-                let mut s = C64::new(0.0, 0.0);
-                for c in 0..n {
-                    s += self.x[(c, j)] * model.tool_map[(i, c)];
-                }
-                h[(i, j)] = s;
-            }
-        }
-        h
-    }
-
-    /// The static compliance `H(0) = D K^-1 D^T` [m/N].
-    pub fn static_compliance(&mut self, model: &LinearizedModel) -> Matrix3<f64> {
-        self.receptance(model, 0.0).map(|c| c.re)
-    }
-}
-
 /// Periodic steady state of `model` under the tooth-period force `forces` (see
-/// [`periodic_response`]), with the receptance by [`DirectReceptance`].
+/// [`periodic_response`]), with the receptance of `frequency_response` ([`receptance_at`]).
 pub fn model_periodic_response(
     model: &LinearizedModel,
     forces: &[Vector3<f64>],
     period: f64,
     harmonics: usize,
-    receptance: &mut DirectReceptance,
+    receptance: &mut ReceptanceWorkspace,
     ws: &mut HarmonicWorkspace,
-) -> PeriodicResponse {
-    let g = receptance.static_compliance(model);
-    periodic_response(forces, period, harmonics, &g, |w| receptance.receptance(model, w), ws)
+) -> Result<PeriodicResponse, FrfError> {
+    let g = receptance_at(model, 0.0, receptance)?.map(|c| c.re);
+    let mut err = None;
+    let res = periodic_response(
+        forces,
+        period,
+        harmonics,
+        &g,
+        |w| match receptance_at(model, w, receptance) {
+            Ok(h) => h,
+            Err(e) => {
+                err.get_or_insert(e);
+                Matrix3::zeros()
+            }
+        },
+        ws,
+    );
+    match err {
+        Some(e) => Err(e),
+        None => Ok(res),
+    }
 }
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use crate::time_integration::tests::{chain4, sdof};
+    use crate::time_integration::tests::chain4;
     use crate::time_integration::{Scheme, simulate, static_response};
     use nalgebra::DVector;
     use std::f64::consts::PI;
@@ -271,24 +205,6 @@ mod tests {
         assert!(c[n - 2].x.norm() > 1e-4, "alias at N - 1");
     }
 
-    #[test]
-    fn direct_receptance_matches_the_sdof_closed_form() {
-        let (m, c, k) = (2.0, 40.0, 5e4);
-        let model = sdof(m, c, k);
-        let mut r = DirectReceptance::new(1);
-        for w in [0.0, 50.0, 158.1, 400.0] {
-            let h = r.receptance(&model, w);
-            let exact = C64::new(1.0, 0.0) / C64::new(k - w * w * m, w * c);
-            assert!((h[(0, 0)] - exact).norm() < 1e-14 * exact.norm());
-            assert_eq!(h[(1, 1)], C64::new(0.0, 0.0));
-        }
-        // Multi-DOF static limit: D K^-1 D^T.
-        let model = chain4();
-        let g = r.static_compliance(&model);
-        let exact = &model.tool_map * model.stiffness.clone().cholesky().unwrap().inverse() * model.tool_map.transpose();
-        assert!((DMatrix::from_iterator(3, 3, g.iter().copied()) - exact).amax() < 1e-18);
-    }
-
     /// The oracle: the exact-transition time simulation run until every transient has decayed.
     fn time_steady_state(model: &LinearizedModel, forces: &[Vector3<f64>], period: f64, periods: usize) -> Vec<Vector3<f64>> {
         let n = forces.len();
@@ -313,8 +229,8 @@ mod tests {
             let forces = pulse(40, amp);
             let reference = time_steady_state(&model, &forces, period, periods);
             let mut ws = HarmonicWorkspace::default();
-            let mut r = DirectReceptance::new(4);
-            let res = model_periodic_response(&model, &forces, period, harmonics_for(40), &mut r, &mut ws);
+            let mut r = ReceptanceWorkspace::new(4);
+            let res = model_periodic_response(&model, &forces, period, harmonics_for(40), &mut r, &mut ws).unwrap();
             let ripple = res.ripple.norm();
             let err = ws.samples.iter().zip(&reference).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
             // Mean: the static response (to 1e-9); samples with K = 4N = 160 harmonics: within 1e-6 of
@@ -335,10 +251,10 @@ mod tests {
         let period = 1.0 / 530.0;
         let forces = pulse(40, Vector3::new(500.0, -200.0, 100.0));
         let reference = time_steady_state(&model, &forces, period, 1600);
-        let mut r = DirectReceptance::new(4);
+        let mut r = ReceptanceWorkspace::new(4);
         let mut err = |k: usize| {
             let mut ws = HarmonicWorkspace::default();
-            model_periodic_response(&model, &forces, period, k, &mut r, &mut ws);
+            model_periodic_response(&model, &forces, period, k, &mut r, &mut ws).unwrap();
             ws.samples.iter().zip(&reference).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max)
         };
         // Whole alias groups (K a multiple of N = 40): third order (measured ratios ~8).
