@@ -29,6 +29,7 @@ pub mod milling_forces;
 pub mod modal_analysis;
 pub mod multibody_assembly;
 pub mod placement;
+pub mod process_dynamics;
 pub mod quasi_static;
 pub mod rigid_body_dynamics;
 pub mod robot;

@@ -108,11 +108,17 @@ struct Transition {
     /// Lower Cholesky factor L of M.
     l: DMatrix<f64>,
     phi: DMatrix<f64>,
+    /// Response to a unit step-constant generalized force in mass-normalized coordinates (2n x n).
+    g: DMatrix<f64>,
+    /// Mass-normalized input map `L^-1 D^T` (n x 3).
+    bt: DMatrix<f64>,
     gamma: DMatrix<f64>,
     /// Output map on y: `D L^-T` (3 x n).
     out: DMatrix<f64>,
     s: DVector<f64>,
     next: DVector<f64>,
+    /// Scratch for a mass-normalized generalized force (n).
+    q: DVector<f64>,
 }
 
 #[derive(Debug, Clone)]
@@ -193,6 +199,31 @@ impl Integrator {
         }
     }
 
+    /// Advance one step under the step-average tool force `f` [N] plus a step-average generalized
+    /// force `g` (length n, in the units of the coordinates: N m for angles), e.g. inertial loads
+    /// of a nominal motion. Allocation-free.
+    pub fn step_generalized(&mut self, f: &Vector3<f64>, g: &DVector<f64>) {
+        match &mut self.kind {
+            Kind::Newmark(s) => {
+                s.rhs.copy_from(g);
+                s.rhs.gemv_tr(2.0, &s.d, f, 2.0);
+                s.rhs.gemv(-2.0, &s.k, &s.u, 1.0);
+                s.rhs.gemv(4.0 / s.h, &s.m, &s.v, 1.0);
+                s.k_eff.solve_mut(&mut s.rhs);
+                s.v.axpy(2.0 / s.h, &s.rhs, -1.0);
+                s.u += &s.rhs;
+            }
+            Kind::Transition(s) => {
+                s.q.copy_from(g);
+                s.l.solve_lower_triangular_mut(&mut s.q);
+                s.next.gemv(1.0, &s.phi, &s.s, 0.0);
+                s.next.gemv(1.0, &s.gamma, f, 1.0);
+                s.next.gemv(1.0, &s.g, &s.q, 1.0);
+                std::mem::swap(&mut s.s, &mut s.next);
+            }
+        }
+    }
+
     /// Tool deviation `d = D u` [m] in the current state.
     #[inline]
     pub fn tool_deviation(&self) -> Vector3<f64> {
@@ -219,6 +250,15 @@ impl Integrator {
                 s.l.tr_solve_lower_triangular_mut(u);
                 s.l.tr_solve_lower_triangular_mut(v);
             }
+        }
+    }
+
+    /// Replace the tool map `D` (3 x n) of the discretized model, e.g. the Jacobian at a new pose
+    /// while M, C, K are kept (allocation-free: `D` enters only the input and output maps).
+    pub fn set_tool_map(&mut self, d: &DMatrix<f64>) {
+        match &mut self.kind {
+            Kind::Newmark(s) => s.d.copy_from(d),
+            Kind::Transition(s) => s.set_tool_map(d),
         }
     }
 
@@ -255,23 +295,46 @@ impl Transition {
         };
         let kt = normalize(&model.stiffness);
         let ct = normalize(&model.damping);
-        let mut bt = model.tool_map.transpose();
-        l.solve_lower_triangular_mut(&mut bt);
-        // Augmented dimensionless generator over tau = t / h, state s = [y; h y'].
-        let m = 2 * n + 3;
+        // Augmented dimensionless generator over tau = t / h, state s = [y; h y'], with a unit
+        // input per coordinate: exp([[A h, [0; h^2 I]], [0, 0]]) = [[Phi, G], [0, I]].
+        let m = 3 * n;
         let mut z = DMatrix::<f64>::zeros(m, m);
         for i in 0..n {
             z[(i, n + i)] = 1.0;
+            z[(n + i, 2 * n + i)] = h * h;
         }
         z.view_mut((n, 0), (n, n)).copy_from(&(kt * -(h * h)));
         z.view_mut((n, n), (n, n)).copy_from(&(ct * -h));
-        z.view_mut((n, 2 * n), (n, 3)).copy_from(&(&bt * (h * h)));
         let e = z.exp();
         let phi = e.view((0, 0), (2 * n, 2 * n)).into_owned();
-        let gamma = e.view((0, 2 * n), (2 * n, 3)).into_owned();
-        // Output map D L^-T = (L^-1 D^T)^T.
-        let out = bt.transpose();
-        Ok(Transition { h, n, l, phi, gamma, out, s: DVector::zeros(2 * n), next: DVector::zeros(2 * n) })
+        let g = e.view((0, 2 * n), (2 * n, n)).into_owned();
+        let mut t = Transition {
+            h,
+            n,
+            l,
+            phi,
+            g,
+            bt: DMatrix::zeros(n, 3),
+            gamma: DMatrix::zeros(2 * n, 3),
+            out: DMatrix::zeros(3, n),
+            s: DVector::zeros(2 * n),
+            next: DVector::zeros(2 * n),
+            q: DVector::zeros(n),
+        };
+        t.set_tool_map(&model.tool_map);
+        Ok(t)
+    }
+
+    /// `Gamma = G L^-1 D^T`, output `D L^-T`; allocation-free.
+    fn set_tool_map(&mut self, d: &DMatrix<f64>) {
+        for i in 0..self.n {
+            for j in 0..3 {
+                self.bt[(i, j)] = d[(j, i)];
+            }
+        }
+        self.l.solve_lower_triangular_mut(&mut self.bt);
+        self.gamma.gemm(1.0, &self.g, &self.bt, 0.0);
+        self.bt.transpose_to(&mut self.out);
     }
 }
 
@@ -547,6 +610,40 @@ pub(crate) mod tests {
             let last = &out[out.len() - per_period..];
             let mean = last.iter().sum::<Vector3<f64>>() / per_period as f64;
             assert!((mean - d_static).norm() < 1e-9 * d_static.norm(), "{scheme:?}: {mean:?} vs {d_static:?}");
+        }
+    }
+
+    #[test]
+    fn replacing_the_tool_map_equals_discretizing_with_it() {
+        let model = chain4();
+        let mut other = chain4();
+        other.tool_map = other.tool_map.map(|x| 0.7 * x + 0.1);
+        let forces = pulse_forces(1.0 / 200.0, 20, 10, Vector3::new(100.0, 50.0, -30.0));
+        for scheme in [Scheme::ExactTransition, Scheme::NewmarkAverageAcceleration] {
+            let mut a = Integrator::new(&model, 2.5e-4, scheme).unwrap();
+            a.set_tool_map(&other.tool_map);
+            let mut b = Integrator::new(&other, 2.5e-4, scheme).unwrap();
+            for f in &forces {
+                a.step(f);
+                b.step(f);
+                assert!((a.tool_deviation() - b.tool_deviation()).norm() <= 1e-12 * b.tool_deviation().norm() + 1e-20);
+            }
+        }
+    }
+
+    #[test]
+    fn a_generalized_force_equal_to_d_transpose_f_acts_as_the_tool_force() {
+        let model = chain4();
+        let f = Vector3::new(100.0, 50.0, -30.0);
+        let g = model.tool_map.transpose() * f;
+        for scheme in [Scheme::ExactTransition, Scheme::NewmarkAverageAcceleration] {
+            let mut a = Integrator::new(&model, 2.5e-4, scheme).unwrap();
+            let mut b = a.clone();
+            for _ in 0..200 {
+                a.step(&f);
+                b.step_generalized(&Vector3::zeros(), &g);
+            }
+            assert!((a.tool_deviation() - b.tool_deviation()).norm() < 1e-12 * a.tool_deviation().norm());
         }
     }
 
