@@ -65,6 +65,16 @@ impl ModelAtPose for RigidLinkAssembly {
     }
 }
 
+impl ModelAtPose for crate::multibody_assembly::FlexibleLinkAssembly {
+    fn model_at(&self, q: &Joints) -> LinearizedModel {
+        crate::multibody_assembly::FlexibleLinkAssembly::model_at(self, q)
+    }
+    /// Rebuilds the model (the flexible assembly has no in-place update; called once per point).
+    fn update(&self, q: &Joints, model: &mut LinearizedModel) {
+        *model = crate::multibody_assembly::FlexibleLinkAssembly::model_at(self, q);
+    }
+}
+
 /// Settings of the process simulation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ProcessSettings {
