@@ -24,7 +24,7 @@ use robomach::process_dynamics::{ProcessSettings, harmonic_process, simulate_pro
 use robomach::quasi_static::{DeviationModel, OperationForces, PathSettings, deviations, poses_along_path};
 use robomach::rigid_body_dynamics::{RobotInertia, bodies_in_base};
 use robomach::robot::{Frame, Joints, Robot};
-use robomach::time_integration::{Integrator, Scheme};
+use robomach::time_integration::{Integrator, ModalTruncation, Scheme};
 use robomach::toolpath::{ClPoint, MotionKind};
 use std::io::Write;
 use std::time::Instant;
@@ -166,7 +166,33 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             DURATION / w_f
         );
         println!("  mean deviation over the last second [um]: {:?}", mean(&dev_f, last).map(|v| v * 1e6));
-        flex_report = serde_json::json!({"n_dof": model.n_dof(), "wall_s": w_f, "cpu_s": c_f});
+        let dmax_f = dev_f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let mut truncated = vec![];
+        for cutoff in [1000.0, 2500.0, 5000.0] {
+            let mut dev_t = vec![0.0f64; 3 * steps];
+            let ((n_kept, f_top), w_t, c_t) = timed(|| {
+                let t = ModalTruncation::new(&model, cutoff).expect("modes");
+                let mut integ = Integrator::new(&t.reduced, h, Scheme::ExactTransition).expect("discretization");
+                for k in 0..steps {
+                    let f = &forces[k % 40];
+                    integ.step(f);
+                    let d = t.tool_deviation(&integ, f);
+                    dev_t[3 * k..3 * k + 3].copy_from_slice(d.as_slice());
+                }
+                (t.reduced.n_dof(), t.frequencies_hz.last().copied().unwrap_or(0.0))
+            });
+            let diff = dev_f.iter().zip(&dev_t).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / dmax_f;
+            println!(
+                "  modes <= {cutoff} Hz ({n_kept} of {}, highest {f_top:.0} Hz) + residual flexibility: {w_t:.3} s wall, {c_t:.2} s CPU ({:.0}x real time); max |d - d_full| = {:.3} % of max |d|",
+                model.n_dof(),
+                DURATION / w_t,
+                diff * 100.0
+            );
+            truncated.push(
+                serde_json::json!({"cutoff_hz": cutoff, "modes": n_kept, "wall_s": w_t, "cpu_s": c_t, "max_rel_diff": diff}),
+            );
+        }
+        flex_report = serde_json::json!({"n_dof": model.n_dof(), "wall_s": w_f, "cpu_s": c_f, "truncated": truncated});
     }
 
     // 3. The whole 60 s path with pose updates: a zig-zag of 100 mm lines, 1.5 mm step-over,

@@ -345,6 +345,85 @@ pub fn static_response(model: &LinearizedModel, f: &Vector3<f64>) -> Option<DVec
     Some(chol.solve(&(model.tool_map.transpose() * f)))
 }
 
+/// A model reduced to its undamped modes below a cut-off, with the static (residual-flexibility)
+/// correction of the truncated ones: the mode-acceleration method (Craig & Kurdila, *Fundamentals
+/// of Structural Dynamics*, 2nd ed., section 14.2). For excitation far below the truncated modes
+/// they respond quasi-statically, `d = D_m eta + R f`, with `R = D K^-1 D^T - D_m Omega_m^-2 D_m^T`
+/// (3 x 3), so the static response stays exact.
+#[derive(Debug, Clone)]
+pub struct ModalTruncation {
+    /// The kept modes as a model: `M = I`, `K = Omega_m^2`, `C = Phi_m^T C Phi_m` (full: general
+    /// damping is projected, not diagonalized), `D_m = D Phi_m` (mass-normalized modes Phi_m).
+    pub reduced: LinearizedModel,
+    /// Residual static compliance of the truncated modes [m/N].
+    pub residual: nalgebra::Matrix3<f64>,
+    /// Natural frequencies of all modes [Hz] (ascending).
+    pub frequencies_hz: Vec<f64>,
+}
+
+impl ModalTruncation {
+    /// Keep the modes below `cutoff_hz` (undamped, Eq. 7, by a dense symmetric eigen-solution of
+    /// `L^-1 K L^-T`, `M = L L^T`).
+    pub fn new(model: &LinearizedModel, cutoff_hz: f64) -> Result<Self, IntegrationError> {
+        model.validate()?;
+        let chol = Cholesky::new(model.mass.clone()).ok_or(IntegrationError::NotPositiveDefinite("mass matrix"))?;
+        let l = chol.l();
+        let normalize = |a: &DMatrix<f64>| -> DMatrix<f64> {
+            let mut x = a.clone();
+            l.solve_lower_triangular_mut(&mut x);
+            let mut y = x.transpose();
+            l.solve_lower_triangular_mut(&mut y);
+            (&y + y.transpose()) * 0.5
+        };
+        let eig = normalize(&model.stiffness).symmetric_eigen();
+        let mut order: Vec<usize> = (0..eig.eigenvalues.len()).collect();
+        order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+        if eig.eigenvalues.iter().any(|&w2| !(w2 > 0.0)) {
+            return Err(IntegrationError::NotPositiveDefinite("stiffness matrix"));
+        }
+        let frequencies_hz: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i].sqrt() / std::f64::consts::TAU).collect();
+        let kept: Vec<usize> =
+            order.iter().copied().filter(|&i| eig.eigenvalues[i].sqrt() / std::f64::consts::TAU <= cutoff_hz).collect();
+        let m = kept.len();
+        let n = model.n_dof();
+        // Mass-normalized mode shapes Phi = L^-T V.
+        let mut phi = DMatrix::zeros(n, m);
+        for (c, &i) in kept.iter().enumerate() {
+            phi.set_column(c, &eig.eigenvectors.column(i));
+        }
+        l.tr_solve_lower_triangular_mut(&mut phi);
+        let dm = &model.tool_map * &phi;
+        let cm = phi.transpose() * &model.damping * &phi;
+        let w2 = DVector::from_iterator(m, kept.iter().map(|&i| eig.eigenvalues[i]));
+        let full = {
+            let k = Cholesky::new(model.stiffness.clone()).ok_or(IntegrationError::NotPositiveDefinite("stiffness matrix"))?;
+            &model.tool_map * k.solve(&model.tool_map.transpose())
+        };
+        let mut kept_c = DMatrix::zeros(3, 3);
+        for c in 0..m {
+            let col = dm.column(c);
+            kept_c += &col * col.transpose() / w2[c];
+        }
+        let r = &full - &kept_c;
+        let residual = nalgebra::Matrix3::from_fn(|i, j| 0.5 * (r[(i, j)] + r[(j, i)]));
+        let reduced = LinearizedModel {
+            dof_names: kept.iter().enumerate().map(|(c, _)| format!("mode {}", c + 1)).collect(),
+            mass: DMatrix::identity(m, m),
+            damping: (&cm + cm.transpose()) * 0.5,
+            stiffness: DMatrix::from_diagonal(&w2),
+            tool_map: dm,
+        };
+        Ok(ModalTruncation { reduced, residual, frequencies_hz })
+    }
+
+    /// Tool deviation [m] at a step end: the kept modes' `D_m eta` plus the residual response to
+    /// the step's force `f` [N].
+    #[inline]
+    pub fn tool_deviation(&self, integ: &Integrator, f: &Vector3<f64>) -> Vector3<f64> {
+        integ.tool_deviation() + self.residual * f
+    }
+}
+
 /// Integrate `model` from rest (or from `initial = (u, v)`) under the step-average forces
 /// `forces[n]` of steps `[n h, (n + 1) h]`; `out[n]` receives the tool deviation [m] at the end of
 /// step `n` (`out` is resized to `forces.len()`).
@@ -645,6 +724,42 @@ pub(crate) mod tests {
             }
             assert!((a.tool_deviation() - b.tool_deviation()).norm() < 1e-12 * a.tool_deviation().norm());
         }
+    }
+
+    #[test]
+    fn modal_truncation_with_residual_flexibility_is_exact_statically_and_close_dynamically() {
+        let model = chain4();
+        let full = ModalTruncation::new(&model, f64::INFINITY).unwrap();
+        assert_eq!(full.reduced.n_dof(), 4);
+        assert!(full.residual.amax() < 1e-12 * static_response(&model, &Vector3::x()).unwrap().amax());
+        let f = full.frequencies_hz.clone();
+        assert!(f.windows(2).all(|w| w[0] <= w[1]));
+        // Drop the top mode: excitation at 1/4 of its frequency.
+        let cut = 0.5 * (f[2] + f[3]);
+        let t = ModalTruncation::new(&model, cut).unwrap();
+        assert_eq!(t.reduced.n_dof(), 3);
+        let period = 4.0 / f[3];
+        let forces = pulse_forces(period, 64, 40, Vector3::new(300.0, -150.0, 80.0));
+        let h = period / 64.0;
+        let mut reference = vec![];
+        simulate(&model, h, Scheme::ExactTransition, &forces, None, &mut reference).unwrap();
+        let mut integ = Integrator::new(&t.reduced, h, Scheme::ExactTransition).unwrap();
+        let scale = reference.iter().map(|d| d.norm()).fold(0.0, f64::max);
+        let mut err: f64 = 0.0;
+        for (fk, r) in forces.iter().zip(&reference) {
+            integ.step(fk);
+            err = err.max((t.tool_deviation(&integ, fk) - r).norm());
+        }
+        assert!(err < 0.02 * scale, "{err:e} vs {scale:e} (measured 0.9 %)");
+        // Statically exact: a constant force after the transients.
+        let c = Vector3::new(100.0, 20.0, -50.0);
+        let mut integ = Integrator::new(&t.reduced, 1e-3, Scheme::ExactTransition).unwrap();
+        for _ in 0..20_000 {
+            integ.step(&c);
+        }
+        let exact = &model.tool_map * static_response(&model, &c).unwrap();
+        let d = t.tool_deviation(&integ, &c);
+        assert!((d - Vector3::new(exact[0], exact[1], exact[2])).norm() < 1e-9 * d.norm());
     }
 
     #[test]
