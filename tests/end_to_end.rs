@@ -243,3 +243,45 @@ fn robot_programs_feed_the_digital_model() {
         assert!(rows[1..].iter().filter(|r| r[cutting] == "TRUE").count() > 100, "{prog}");
     }
 }
+
+#[test]
+fn dynamic_simulation_writes_comparable_outputs_beside_the_quasi_static_ones() {
+    let job = root().join("samples/jobs/bracket.toml");
+    let num = |rows: &[Vec<String>], r: usize, c: usize| rows[r][c].parse::<f64>().unwrap_or(f64::NAN);
+    for mode in ["harmonic", "time"] {
+        let out = scratch(&format!("dynamic-{mode}"));
+        let o = robomach(&["simulate", job.to_str().unwrap(), "--out", out.to_str().unwrap(), "--dynamic", mode]);
+        let (stdout, stderr) = text(&o);
+        assert!(o.status.success(), "{stdout}\n{stderr}");
+        assert!(stdout.contains(&format!("dynamic ({mode}) vs quasi-static")), "{stdout}");
+        let quasi = csv(&out.join("bracket-deviation-points.csv"));
+        let dynamic = csv(&out.join("bracket-deviation-dynamic-points.csv"));
+        assert_eq!(quasi[0], dynamic[0], "same columns");
+        assert_eq!(quasi.len(), dynamic.len(), "same points");
+        assert!(
+            out.join("bracket-deviation-dynamic.xlsx").exists() && out.join("bracket-deviation-dynamic-summary.csv").exists()
+        );
+        let (cut, dy, dyp) =
+            (column(&quasi, "cutting"), column(&quasi, "dy base mean [mm]"), column(&quasi, "dy base peak [mm]"));
+        let (mut sum_q, mut sum_d) = (0.0, 0.0);
+        for r in 1..quasi.len() {
+            if quasi[r][cut] != "TRUE" {
+                continue;
+            }
+            let (q, d) = (num(&quasi, r, dy), num(&dynamic, r, dy));
+            sum_q += q;
+            sum_d += d;
+            if mode == "harmonic" {
+                // Steady state: the mean is the static response (linear vs exact FK: 2nd order).
+                assert!((q - d).abs() <= 2e-3 * q.abs() + 2e-6, "row {r}: {q} vs {d} mm");
+                // The arm follows the mean force: the real peak is far below the quasi-static bound.
+                assert!(num(&dynamic, r, dyp).abs() <= num(&quasi, r, dyp).abs() + 1e-6, "row {r}");
+            }
+        }
+        // Time simulation: transients at entries and reversals average out along the path.
+        assert!((sum_d / sum_q - 1.0).abs() < 0.03, "{mode}: mean dy {sum_d} vs {sum_q}");
+    }
+    let o = robomach(&["simulate", job.to_str().unwrap(), "--dynamic", "implicit"]);
+    let (_, stderr) = text(&o);
+    assert!(!o.status.success() && stderr.contains("expected \"time\" or \"harmonic\""), "{stderr}");
+}

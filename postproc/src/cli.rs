@@ -53,14 +53,25 @@ pub fn demo(out: &Path, progress: bool) -> Result<String, String> {
     Ok(format!("{}{}\n{}", summary_text(&job, &sim), NOT_TO_STANDARD, outputs_text(&files)))
 }
 
-/// `robomach simulate JOB`: run a job file and write its outputs.
-pub fn simulate(job_path: &Path, out: Option<&Path>, progress: bool) -> Result<String, String> {
+/// `robomach simulate JOB [--dynamic time|harmonic]`: run a job file and write its outputs (with
+/// `dynamic`, also the dynamic analysis beside the quasi-static one).
+pub fn simulate(job_path: &Path, out: Option<&Path>, progress: bool, dynamic: Option<&str>) -> Result<String, String> {
+    let mode = dynamic.map(crate::dynamic_simulation::DynamicMode::from_name).transpose()?;
     let job = load_job(job_path)?;
     let sim = run_simulation(&job, progress).map_err(|e| e.to_string())?;
     let dir = out.map(Path::to_path_buf).unwrap_or_else(|| job.output_dir.clone());
     let stem = job_path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "robomach".into());
-    let files = write_outputs(&job, &sim, &dir, &format!("{stem}-deviation")).map_err(|e| e.to_string())?;
-    Ok(format!("{}{}", summary_text(&job, &sim), outputs_text(&files)))
+    let mut files = write_outputs(&job, &sim, &dir, &format!("{stem}-deviation")).map_err(|e| e.to_string())?;
+    let mut text = summary_text(&job, &sim);
+    if let Some(mode) = mode {
+        let d = crate::dynamic_simulation::simulate_dynamics(&job, &sim, mode).map_err(|e| e.to_string())?;
+        files.extend(
+            crate::dynamic_simulation::write_dynamic_outputs(&job, &d, &dir, &format!("{stem}-deviation"))
+                .map_err(|e| e.to_string())?,
+        );
+        text.push_str(&crate::dynamic_simulation::comparison_text(&sim, &d));
+    }
+    Ok(format!("{text}{}", outputs_text(&files)))
 }
 
 /// Parse `n` comma-separated numbers.

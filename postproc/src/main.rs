@@ -36,6 +36,10 @@ enum Command {
         /// Output directory (default: the job's [output] directory).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also run the dynamic model: "time" (time integration along the path) or "harmonic"
+        /// (periodic steady state per point); outputs `*-dynamic-*` beside the quasi-static ones.
+        #[arg(long)]
+        dynamic: Option<String>,
     },
     /// The 6x6 Cartesian stiffness and the Eq. 15 stiffnesses at one pose.
     Stiffness {
@@ -84,7 +88,7 @@ fn main() -> ExitCode {
     let args = Args::parse();
     let result = match args.command {
         Command::Demo { out } => cli::demo(&out, !args.quiet),
-        Command::Simulate { job, out } => cli::simulate(&job, out.as_deref(), !args.quiet),
+        Command::Simulate { job, out, dynamic } => cli::simulate(&job, out.as_deref(), !args.quiet, dynamic.as_deref()),
         Command::Stiffness { job, q_deg, force_n } => cli::stiffness(job.as_deref(), &q_deg, &force_n),
         Command::Optimize { job, out } => cli::optimize(&job, out.as_deref(), !args.quiet),
         Command::StiffnessMap { job, box_mm, spacing_mm, best_spin, out } => {

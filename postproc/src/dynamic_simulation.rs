@@ -1,0 +1,170 @@
+//! `robomach simulate --dynamic time|harmonic`: the dynamic Digital-Model (robomach core
+//! `process_dynamics`) on the same toolpath as the quasi-static run, with per-point statistics in
+//! the same records and the same file formats (`-dynamic-points.csv`, `-dynamic-summary.csv`,
+//! `-dynamic.xlsx` beside the quasi-static `-points.csv`, `-summary.csv`, `.xlsx`), so the two
+//! can be compared column by column. Model: rigid links with the GP225 inertial ESTIMATES,
+//! joint springs and dampers of the job's robot, motor sides held (as the quasi-static model
+//! assumes), so the static limits agree and the outputs differ by dynamics only.
+
+use crate::job::Job;
+use crate::results_output::{RunInfo, write_deviation_csv, write_deviation_workbook, write_summary_csv};
+use crate::simulate::{RunError, Simulation, build_toolpath};
+use robomach::deviation::{DeviationSummary, PointDeviation};
+use robomach::multibody_assembly::{DriveModel, RigidLinkAssembly};
+use robomach::process_dynamics::{ProcessSettings, harmonic_process, simulate_process};
+use robomach::quasi_static::{DeviationModel, poses_along_path, summarize};
+use robomach::rigid_body_dynamics::RobotInertia;
+use robomach::robot::Frame;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Which dynamic analysis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DynamicMode {
+    /// Time integration along the whole path (exact state transition).
+    Time,
+    /// Periodic steady state per point (frequency domain).
+    Harmonic,
+}
+
+impl DynamicMode {
+    /// Parse `time` / `harmonic`.
+    pub fn from_name(s: &str) -> Result<DynamicMode, String> {
+        match s {
+            "time" => Ok(DynamicMode::Time),
+            "harmonic" => Ok(DynamicMode::Harmonic),
+            _ => Err(format!("--dynamic: expected \"time\" or \"harmonic\", got \"{s}\"")),
+        }
+    }
+    /// Name as in the outputs.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DynamicMode::Time => "time",
+            DynamicMode::Harmonic => "harmonic",
+        }
+    }
+}
+
+/// The result of a dynamic run.
+#[derive(Debug, Clone)]
+pub struct DynamicSimulation {
+    /// The analysis.
+    pub mode: DynamicMode,
+    /// Per-point records (program operations only; interchange rows have no toolpath in time).
+    pub points: Vec<PointDeviation>,
+    /// The max/mean table.
+    pub summary: DeviationSummary,
+    /// Simulated process time [s] (time mode).
+    pub process_seconds: f64,
+    /// Wall-clock seconds of the dynamic stage.
+    pub model_seconds: f64,
+    /// Notes for the outputs.
+    pub notes: Vec<String>,
+}
+
+/// Run the dynamic analysis of `job` next to its quasi-static result `sim`.
+pub fn simulate_dynamics(job: &Job, sim: &Simulation, mode: DynamicMode) -> Result<DynamicSimulation, RunError> {
+    let toolpath = build_toolpath(job)?;
+    let n = toolpath.points.len();
+    if sim.points.len() < n {
+        return Err(RunError(format!("dynamic run: {n} toolpath points but {} quasi-static records", sim.points.len())));
+    }
+    let quasi = &sim.points[..n];
+    let model = DeviationModel::new(&job.robot, &job.cell).map_err(|e| RunError(format!("robot model: {e}")))?;
+    let inertia = RobotInertia::gp225(&job.robot);
+    // Motor sides held: the static limit is then exactly the quasi-static joint compliance
+    // (Eq. 10-11), so the two outputs differ by dynamics only.
+    let drives = DriveModel::BrakesLocked;
+    let assembly = RigidLinkAssembly::new(&job.robot, &inertia, &Frame::from(&job.cell.tcp), drives)
+        .map_err(|e| RunError(format!("dynamic model: {e}")))?;
+    let t0 = Instant::now();
+    let poses = poses_along_path(&model, &toolpath.points, &job.path);
+    let settings = ProcessSettings::default();
+    let (points, process_seconds) = match mode {
+        DynamicMode::Time => {
+            let r = simulate_process(&model, &assembly, &toolpath.points, &poses, &toolpath.operations, quasi, &settings)
+                .map_err(|e| RunError(format!("dynamic (time) simulation: {e}")))?;
+            (r.points, r.duration)
+        }
+        DynamicMode::Harmonic => {
+            let r = harmonic_process(&model, &assembly, &toolpath.points, &poses, &toolpath.operations, quasi, &settings)
+                .map_err(|e| RunError(format!("dynamic (harmonic) analysis: {e}")))?;
+            (r, 0.0)
+        }
+    };
+    let model_seconds = t0.elapsed().as_secs_f64();
+    let summary = summarize(&points, job.tolerance, job.tolerance_metric);
+    let mut notes = vec![
+        format!("dynamic analysis: {}; {}", mode.as_str(), inertia.note),
+        "dynamic model: rigid links, joint springs and dampers, motor sides held (the quasi-static model's assumption)"
+            .to_string(),
+    ];
+    if mode == DynamicMode::Time {
+        notes.push(format!(
+            "time simulation from rest over {process_seconds:.2} s of process; cut entries and direction reversals are instantaneous (transients included)"
+        ));
+    }
+    if !toolpath.joint_series.is_empty() {
+        notes.push("Excel-interchange operations are not in the dynamic outputs (no toolpath in time)".to_string());
+    }
+    Ok(DynamicSimulation { mode, points, summary, process_seconds, model_seconds, notes })
+}
+
+/// Write the dynamic workbook and CSV files (same formats as the quasi-static ones) into `dir`.
+pub fn write_dynamic_outputs(job: &Job, d: &DynamicSimulation, dir: &Path, stem: &str) -> Result<Vec<PathBuf>, RunError> {
+    std::fs::create_dir_all(dir).map_err(|e| RunError(format!("{}: cannot create the output directory: {e}", dir.display())))?;
+    let mut files = Vec::new();
+    if job.csv {
+        let points = dir.join(format!("{stem}-dynamic-points.csv"));
+        write_deviation_csv(&points, &d.points).map_err(|e| RunError(e.to_string()))?;
+        let summary = dir.join(format!("{stem}-dynamic-summary.csv"));
+        write_summary_csv(&summary, &d.summary).map_err(|e| RunError(e.to_string()))?;
+        files.extend([points, summary]);
+    }
+    if job.workbook {
+        let mut notes = job.notes.clone();
+        notes.extend(d.notes.iter().cloned());
+        let info = RunInfo {
+            title: format!("{} (dynamic: {})", job.title, d.mode.as_str()),
+            robot: job.robot.name.clone(),
+            tool: format!("{} (D {} mm, {} teeth)", job.tool.name, job.tool.diameter * 1e3, job.tool.teeth),
+            material: format!("{} ({})", job.material.id, job.material.origin),
+            job_file: Some(job.source.display().to_string()),
+            notes,
+            tolerance: job.tolerance,
+        };
+        let p = dir.join(format!("{stem}-dynamic.xlsx"));
+        write_deviation_workbook(&p, &info, &d.summary, &d.points).map_err(|e| RunError(e.to_string()))?;
+        files.push(p);
+    }
+    Ok(files)
+}
+
+/// Quasi-static vs dynamic, a few lines for the CLI.
+pub fn comparison_text(sim: &Simulation, d: &DynamicSimulation) -> String {
+    let (q, s) = (&sim.summary, &d.summary);
+    let um = |v: f64| v * 1e6;
+    let mut t = format!(
+        "  dynamic ({}) vs quasi-static [um]      quasi-static   dynamic   (model time {:.3} s{})\n",
+        d.mode.as_str(),
+        d.model_seconds,
+        if d.mode == DynamicMode::Time { format!(", {:.2} s of process", d.process_seconds) } else { String::new() }
+    );
+    t.push_str(&format!("  max |period-mean deviation|             {:10.1} {:9.1}\n", um(q.base.max_norm), um(s.base.max_norm)));
+    t.push_str(&format!(
+        "  mean |period-mean deviation|            {:10.1} {:9.1}\n",
+        um(q.base.mean_norm),
+        um(s.base.mean_norm)
+    ));
+    t.push_str(&format!(
+        "  max |peak| x / y / z (quasi-static: bound) {:7.1} {:.1} {:.1} / {:.1} {:.1} {:.1}\n",
+        um(q.base.max_abs.x),
+        um(q.base.max_abs.y),
+        um(q.base.max_abs.z),
+        um(s.base.max_abs.x),
+        um(s.base.max_abs.y),
+        um(s.base.max_abs.z)
+    ));
+    t.push_str(&format!("  points above tolerance                  {:10} {:9}\n", q.above_tolerance, s.above_tolerance));
+    t
+}
