@@ -264,4 +264,39 @@ mod tests {
         let (a, b) = (err(100), err(200));
         assert!(a / b > 1.8 && b < e1, "{a:e} -> {b:e}");
     }
+
+    #[test]
+    fn gp225_under_a_500_n_half_sine_at_530_hz_follows_the_mean_force() {
+        // digital-model.md section 4: a GP225-like model under a 500 N half-sine force train at
+        // 530 Hz: the mean deflection is the static response to the mean force (2/pi of the
+        // static response to the peak), the ripple is under 1 um peak to peak. Here: the data.md
+        // oracle pose, 0.3 m tool, rigid links with the GP225 inertia estimates, springs of
+        // data.md, force along base y (the soft direction) and x. Measured: along x, static under
+        // the peak 743.8 um, mean 473.5 um, ripple 0.82 um p-p (the document: 768 / 489 / < 1 um);
+        // along y 3197 / 2036 um, ripple 0.73 um.
+        use crate::multibody_assembly::{DriveModel, RigidLinkAssembly};
+        use crate::rigid_body_dynamics::RobotInertia;
+        use crate::robot::{Frame, Joints, Robot};
+        let robot = Robot::gp225();
+        let q = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
+        let tcp = Frame::from(&crate::cell::tcp_along_flange_z(0.3));
+        let a = RigidLinkAssembly::new(&robot, &RobotInertia::gp225(&robot), &tcp, DriveModel::BrakesLocked).unwrap();
+        let model = a.model_at(&q);
+        let n = 64;
+        // Cell averages of 500 |sin(pi t / T)| over one period T = 1/530 s.
+        let w = PI / n as f64;
+        let cells: Vec<f64> = (0..n).map(|j| 500.0 * ((w * j as f64).cos() - (w * (j + 1) as f64).cos()) / w).collect();
+        let mut r = ReceptanceWorkspace::new(6);
+        let g = receptance_at(&model, 0.0, &mut r).unwrap().map(|c| c.re);
+        for dir in [Vector3::y(), Vector3::x()] {
+            let forces: Vec<Vector3<f64>> = cells.iter().map(|&f| dir * f).collect();
+            let mut ws = HarmonicWorkspace::default();
+            let res = model_periodic_response(&model, &forces, 1.0 / 530.0, harmonics_for(n), &mut r, &mut ws).unwrap();
+            let static_peak = (g * dir * 500.0).norm();
+            let mean = res.stats.mean.norm();
+            assert!((mean / static_peak - 2.0 / PI).abs() < 1e-12, "{dir:?}: mean {mean:e} vs static peak {static_peak:e}");
+            let ripple = res.ripple.amax();
+            assert!(ripple < 1e-6 && ripple > 1e-9, "{dir:?}: ripple {ripple:e} m");
+        }
+    }
 }

@@ -460,7 +460,7 @@ pub fn harmonic_process(
         },
         |ws, (i, rec)| -> Result<(), ProcessError> {
             let (p, pose) = (&points[i], &poses[i]);
-            if !(pose.status.has_deviation() && rec.cutting) || !base_forces(model, p, operations, &mut ws.forces) {
+            if !pose.status.has_deviation() || !rec.cutting || !base_forces(model, p, operations, &mut ws.forces) {
                 return Ok(());
             }
             let Some(Some(op)) = operations.get(p.operation) else { return Ok(()) };
@@ -573,7 +573,7 @@ mod tests {
         let settings = ProcessSettings::default();
         let r = simulate_process(&s.model, &s.assembly, &s.points, &s.poses, &s.ops, &s.quasi, &settings).unwrap();
         let harm = harmonic_process(&s.model, &s.assembly, &s.points, &s.poses, &s.ops, &s.quasi, &settings).unwrap();
-        let h = tooth_period(&s.ops[0].as_ref().unwrap()) / 40.0;
+        let h = tooth_period(s.ops[0].as_ref().unwrap()) / 40.0;
         let per_mm = (1e-3 / (2.5 / 60.0) / h).round() as usize;
         assert_eq!(per_mm, 509, "1 mm at 41.7 mm/s = 24 ms = 12.7 tooth periods of 40 steps");
         assert_eq!(r.steps, 24 * per_mm + 40, "one tooth period at point 0");
@@ -646,7 +646,8 @@ mod tests {
         let q: Vec<Joints> = s.poses.iter().map(|p| p.q).collect();
         let times: Vec<f64> = (0..q.len()).map(|i| i as f64 * 1e-3 / (2.5 / 60.0)).collect();
         let e = unloaded_tracking_error(&s.assembly, &q, &times, 1e-4, Scheme::ExactTransition).unwrap();
-        let peak = e.iter().map(|x| x.tool.norm()).fold(0.0, f64::max);
+        let peak = e.iter().map(|x| x.peak).fold(0.0, f64::max);
+        // Measured: 0.11 um at the tool, 5e-11 rad at the motors (constant feed, no ramp).
         assert!(peak > 1e-9 && peak < 1e-5, "peak tracking error {peak:e} m (micrometre range expected)");
         // Independent check, quasi-static: the springs carry the inertial torque, u = K^-1 g.
         let lin = s.assembly.model_at(&q[10]);

@@ -378,7 +378,7 @@ impl ModalTruncation {
         let eig = normalize(&model.stiffness).symmetric_eigen();
         let mut order: Vec<usize> = (0..eig.eigenvalues.len()).collect();
         order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
-        if eig.eigenvalues.iter().any(|&w2| !(w2 > 0.0)) {
+        if eig.eigenvalues.iter().any(|&w2| w2.is_nan() || w2 <= 0.0) {
             return Err(IntegrationError::NotPositiveDefinite("stiffness matrix"));
         }
         let frequencies_hz: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i].sqrt() / std::f64::consts::TAU).collect();
@@ -402,7 +402,7 @@ impl ModalTruncation {
         let mut kept_c = DMatrix::zeros(3, 3);
         for c in 0..m {
             let col = dm.column(c);
-            kept_c += &col * col.transpose() / w2[c];
+            kept_c += col * col.transpose() / w2[c];
         }
         let r = &full - &kept_c;
         let residual = nalgebra::Matrix3::from_fn(|i, j| 0.5 * (r[(i, j)] + r[(j, i)]));
