@@ -42,7 +42,7 @@ use crate::quasi_static::{DeviationModel, OperationForces, PathPose};
 use crate::robot::Joints;
 use crate::time_integration::{IntegrationError, Integrator, Scheme};
 use crate::toolpath::{ClPoint, MotionKind};
-use nalgebra::{DVector, Matrix3, Vector3};
+use nalgebra::{DVector, Vector3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
@@ -198,19 +198,16 @@ impl Window {
 
 fn write_stats(
     out: &mut PointDeviation,
-    stats: PeriodStats,
+    base: PeriodStats,
+    part: PeriodStats,
     peak_norm: f64,
-    part_r: &Matrix3<f64>,
     wall: Option<Vector3<f64>>,
     sle: f64,
 ) {
-    let rt = part_r.transpose();
-    out.deviation_base = stats;
-    // Part frame: the mean rotates linearly; the per-axis peak is taken of the rotated peak vector's
-    // axes from the base samples' extreme (an exact per-axis part peak would need the samples).
-    out.deviation_part = PeriodStats { mean: rt * stats.mean, peak: rt * stats.peak };
+    out.deviation_base = base;
+    out.deviation_part = part;
     out.peak_norm = peak_norm;
-    out.wall_normal_mean = wall.map_or(0.0, |w| stats.mean.dot(&w));
+    out.wall_normal_mean = wall.map_or(0.0, |w| base.mean.dot(&w));
     out.surface_location_error = if wall.is_some() { sle } else { 0.0 };
 }
 
@@ -259,7 +256,7 @@ pub fn simulate_process(
     let mut discretizations = 1usize;
     let (mut u, mut v) = (DVector::zeros(n), DVector::zeros(n));
     let mut forces = Vec::new();
-    let part_r = model.part_frame().r;
+    let part_rt = model.part_frame().r.transpose();
     let (mut step, mut time) = (0usize, 0.0f64);
     for i in 0..points.len() {
         let p = &points[i];
@@ -295,13 +292,9 @@ pub fn simulate_process(
         let speed = if p.kind == MotionKind::Rapid || p.feed <= 0.0 { settings.rapid_speed } else { p.feed };
         let duration = if speed > 0.0 { dist / speed } else { 0.0 };
         let n_steps = ((duration / h).round() as usize).max(samples);
-        let mut w = Window::new();
+        let (mut w, mut wp) = (Window::new(), Window::new());
         let wall = if cutting { wall_normal(model, p, operations) } else { None };
-        let gen_samples: Vec<usize> = if cutting {
-            op_of(i).map(|op| op.history.surface_generation.iter().map(|g| g.sample).collect()).unwrap_or_default()
-        } else {
-            Vec::new()
-        };
+        let generation = op_of(i).map_or(&[][..], |op| op.history.surface_generation.as_slice());
         let zero = Vector3::zeros();
         for _ in 0..n_steps {
             let k = step % samples;
@@ -311,8 +304,9 @@ pub fn simulate_process(
             time += h;
             let d = integ.tool_deviation();
             w.add(&d);
+            wp.add(&(part_rt * d));
             if let Some(wn) = wall {
-                if gen_samples.contains(&k) {
+                if generation.iter().any(|g| g.sample == k) {
                     let e = d.dot(&wn);
                     if e.abs() > w.sle.abs() {
                         w.sle = e;
@@ -324,8 +318,10 @@ pub fn simulate_process(
             }
         }
         if reachable && out[i].cutting {
-            let stats = PeriodStats { mean: w.sum / w.n.max(1) as f64, peak: w.peak };
-            write_stats(&mut out[i], stats, w.peak_norm, &part_r, wall, w.sle);
+            let n = w.n.max(1) as f64;
+            let base = PeriodStats { mean: w.sum / n, peak: w.peak };
+            let part = PeriodStats { mean: wp.sum / n, peak: wp.peak };
+            write_stats(&mut out[i], base, part, w.peak_norm, wall, w.sle);
         }
     }
     Ok(ProcessResult { points: out, history, steps: step, duration: time, discretizations })
@@ -449,7 +445,7 @@ pub fn harmonic_process(
             quasi.len()
         )));
     }
-    let part_r = model.part_frame().r;
+    let part_rt = model.part_frame().r.transpose();
     let mut out = quasi.to_vec();
     out.par_iter_mut().enumerate().try_for_each_init(
         || HarmonicScratch {
@@ -485,7 +481,12 @@ pub fn harmonic_process(
                     }
                 }
             }
-            write_stats(rec, res.stats, res.peak_norm, &part_r, wall, sle);
+            let mut part = Window::new();
+            for d in &ws.harmonic.samples {
+                part.add(&(part_rt * d));
+            }
+            let part = PeriodStats { mean: part_rt * res.stats.mean, peak: part.peak };
+            write_stats(rec, res.stats, part, res.peak_norm, wall, sle);
             Ok(())
         },
     )?;
