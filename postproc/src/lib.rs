@@ -16,6 +16,7 @@ pub mod dynamic_simulation;
 pub mod excel_interchange;
 pub mod gcode;
 pub mod job;
+pub mod modal_output;
 pub mod nc;
 pub mod optimize;
 pub mod progress;
