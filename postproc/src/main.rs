@@ -36,6 +36,10 @@ enum Command {
         /// Output directory (default: the job's [output] directory).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also run the dynamic model: "time" (time integration along the path) or "harmonic"
+        /// (periodic steady state per point); outputs `*-dynamic-*` beside the quasi-static ones.
+        #[arg(long)]
+        dynamic: Option<String>,
     },
     /// The 6x6 Cartesian stiffness and the Eq. 15 stiffnesses at one pose.
     Stiffness {
@@ -175,6 +179,8 @@ fn rewrite_request(
         out,
         in_place,
     })
+}
+
 /// The dynamic model at a pose (`modes`, `frf`).
 #[derive(clap::Args, Debug)]
 struct DynamicModelArgs {
@@ -215,7 +221,7 @@ fn main() -> ExitCode {
     let args = Args::parse();
     let result = match args.command {
         Command::Demo { out } => cli::demo(&out, !args.quiet),
-        Command::Simulate { job, out } => cli::simulate(&job, out.as_deref(), !args.quiet),
+        Command::Simulate { job, out, dynamic } => cli::simulate(&job, out.as_deref(), !args.quiet, dynamic.as_deref()),
         Command::Stiffness { job, q_deg, force_n } => cli::stiffness(job.as_deref(), &q_deg, &force_n),
         Command::Optimize { job, out } => cli::optimize(&job, out.as_deref(), !args.quiet),
         Command::Rewrite {
