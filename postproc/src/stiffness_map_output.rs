@@ -81,7 +81,35 @@ fn build(wb: &mut Workbook, grid: &MapGrid, points: &[MapPoint]) -> Result<(), X
                     }
                 }
             }
+            // Heatmap in Excel: large stiffness green, small red.
+            crate::workbook_charts::three_colour_scale(
+                ws,
+                3,
+                2 + ny as u32,
+                c0 + 1,
+                c0 + nx as u16,
+                crate::workbook_charts::SCALE_BAD_TO_GOOD,
+            )?;
         }
+        // The three stiffness profiles along x at the middle grid row.
+        let mid = 3 + (ny / 2) as u32;
+        let series: Vec<(String, u32)> = ["K_x", "K_y", "K_z"].iter().map(|n| (n.to_string(), mid)).collect();
+        let sheet = format!("z={z:.0}");
+        let charts: Vec<rust_xlsxwriter::Chart> = (0..3)
+            .map(|b| {
+                let c0 = (b * (nx + 2)) as u16;
+                let y = grid.min.y + (ny / 2) as f64 * grid.spacing;
+                crate::workbook_charts::row_chart(
+                    &format!("{} along x at y = {:.0} mm (cells without a pose plot as 0)", ["K_x", "K_y", "K_z"][b], y * 1e3),
+                    "x table [mm]",
+                    "stiffness [N/mm]",
+                    &sheet,
+                    (2, c0 + 1, c0 + nx as u16),
+                    &series[b..b + 1],
+                )
+            })
+            .collect();
+        crate::workbook_charts::insert_charts(ws, 5 + ny as u32, 0, &charts)?;
     }
     Ok(())
 }

@@ -1,0 +1,901 @@
+//! The HTML report a planner looks at: one self-contained file (inline SVG and CSS; no
+//! scripts, fonts or network) showing where the part will be out of tolerance and what an
+//! optimization changed.
+//!
+//! [`render_html`] is fed plain data ([`ReportData`]): the CLI commands (`simulate`, `optimize`,
+//! `demo`) and later analyses (dynamic simulation, modes) build one and call it; see
+//! `report_data.rs` for the builders from runs. Inputs are SI (m, N, m/s, s); the report shows
+//! mm, N, mm/min and s. The document is well-formed XML (polyglot HTML), so tests parse it.
+
+use crate::atomic_write::{OutputError, write_atomic_bytes};
+use crate::svg_plot::{
+    Anchor, Axes, AxesSpec, LinearScale, Oblique, Style, Svg, TOLERANCE_COLOUR, TextStyle, VIRIDIS, colour_bar, escape_xml,
+    nice_step, nice_ticks, tick_label,
+};
+use robomach::deviation::{DeviationSummary, PointDeviation, ToleranceMetric};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// What colours the toolpath in the deviation maps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DeviationColour {
+    /// The deviation magnitude the tolerance is checked against (period mean or peak).
+    #[default]
+    Magnitude,
+    /// The signed period-mean deviation along one robot-base axis (0 = x, 1 = y, 2 = z).
+    Axis(usize),
+}
+
+/// One plan (a setup and feeds with its prediction): the initial plan, an optimized one, ...
+#[derive(Debug, Clone)]
+pub struct ReportPlan<'a> {
+    /// Name shown in legends and tables.
+    pub name: String,
+    /// Per-point predictions in toolpath order.
+    pub points: &'a [PointDeviation],
+    /// Feed per point [m/s], when known.
+    pub feed: Option<&'a [f64]>,
+    /// Summary (against the report's tolerance).
+    pub summary: DeviationSummary,
+    /// Machining time of the feed moves [s], when known.
+    pub process_time: Option<f64>,
+    /// The setup in words (placement, tool spin).
+    pub setup: String,
+}
+
+/// A footprint outline [m] with the plan it belongs to.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Footprint {
+    /// Plan name.
+    pub plan: String,
+    /// Closed outline (x, y) [m].
+    pub outline: Vec<[f64; 2]>,
+}
+
+/// One z-slice of the stiffness maps (Eq. 15).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StiffnessSlice {
+    /// Height in the table frame [m].
+    pub z: f64,
+    /// K_x, K_y, K_z [N/m], row-major (row = y index, column = x index); NaN where no pose.
+    pub k: [Vec<f64>; 3],
+}
+
+/// Stiffness maps on a grid in the table frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StiffnessMaps {
+    /// Grid x values [m] (table frame).
+    pub x: Vec<f64>,
+    /// Grid y values [m].
+    pub y: Vec<f64>,
+    /// Slices, bottom first.
+    pub slices: Vec<StiffnessSlice>,
+    /// Workpiece footprints in the table frame, one per plan.
+    pub footprints: Vec<Footprint>,
+    /// How the maps were computed (load, tool axis).
+    pub note: String,
+}
+
+/// The cell seen from above, robot base frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellSketch {
+    /// Robot name.
+    pub robot: String,
+    /// Table centre (x, y) [m].
+    pub table_centre: [f64; 2],
+    /// Table radius drawn [m].
+    pub table_radius: f64,
+    /// Whether the radius is nominal (not given by the job).
+    pub table_radius_nominal: bool,
+    /// Workpiece footprints, one per plan.
+    pub footprints: Vec<Footprint>,
+}
+
+/// One natural mode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModeRow {
+    /// Natural frequency [Hz].
+    pub frequency_hz: f64,
+    /// Modal damping ratio, when known.
+    pub damping_ratio: Option<f64>,
+    /// Short description (dominant joint or direction).
+    pub description: String,
+}
+
+/// Natural frequencies at a pose (from a modal analysis).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModalTable {
+    /// Where they were computed (pose, model).
+    pub pose: String,
+    /// Modes, lowest first.
+    pub modes: Vec<ModeRow>,
+}
+
+/// Everything the report shows.
+#[derive(Debug, Clone, Default)]
+pub struct ReportData<'a> {
+    /// Title.
+    pub title: String,
+    /// Run description (label, value).
+    pub run_info: Vec<(String, String)>,
+    /// Deviation tolerance [m].
+    pub tolerance: f64,
+    /// What the tolerance is checked against.
+    pub metric: ToleranceMetric,
+    /// Colour of the deviation maps.
+    pub colour: DeviationColour,
+    /// Plans; the first is the reference ("before") of the improvement columns.
+    pub plans: Vec<ReportPlan<'a>>,
+    /// Stiffness maps, when computed.
+    pub stiffness: Option<StiffnessMaps>,
+    /// The cell from above.
+    pub cell: Option<CellSketch>,
+    /// Natural frequencies, where computed.
+    pub modal: Option<ModalTable>,
+    /// Warnings (unreachable points, singularity proximity, reader warnings).
+    pub warnings: Vec<String>,
+    /// Notes (estimated parameters, demo labels).
+    pub notes: Vec<String>,
+}
+
+/// Series colours of the plans (first = initial).
+const PLAN_COLOURS: [&str; 4] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd"];
+const PLAN_DASHES: [&str; 4] = ["", "7 3", "", "2 2"];
+/// At most this many coloured points per deviation map (the largest deviation per bucket is kept).
+const MAX_MAP_POINTS: usize = 4000;
+/// At most this many buckets per line plot (min and max per bucket are kept).
+const MAX_LINE_BUCKETS: usize = 1500;
+/// Plot sizes [px].
+const WIDE: (f64, f64) = (580.0, 420.0);
+const HEAT: (f64, f64) = (386.0, 340.0);
+
+fn plan_colour(i: usize) -> &'static str {
+    PLAN_COLOURS[i % PLAN_COLOURS.len()]
+}
+
+fn mm(v: f64) -> f64 {
+    v * 1e3
+}
+
+/// Cumulative distance along the toolpath (part frame) [m].
+fn path_length(points: &[PointDeviation]) -> Vec<f64> {
+    let mut s = Vec::with_capacity(points.len());
+    let mut acc = 0.0;
+    for (i, p) in points.iter().enumerate() {
+        if i > 0 {
+            let d = (p.position_part - points[i - 1].position_part).norm();
+            if d.is_finite() {
+                acc += d;
+            }
+        }
+        s.push(acc);
+    }
+    s
+}
+
+/// The value coloured in the maps [m] (NaN without a deviation).
+fn colour_value(p: &PointDeviation, colour: DeviationColour, metric: ToleranceMetric) -> f64 {
+    if !p.status.has_deviation() {
+        return f64::NAN;
+    }
+    match colour {
+        DeviationColour::Magnitude => p.magnitude(metric),
+        DeviationColour::Axis(k) => p.deviation_base.mean[k.min(2)],
+    }
+}
+
+/// Indices of the cutting points to draw: all of them, or per bucket the one of largest |value|.
+fn map_subset(points: &[PointDeviation], values: &[f64]) -> Vec<usize> {
+    let idx: Vec<usize> = (0..points.len()).filter(|&i| points[i].cutting && values[i].is_finite()).collect();
+    if idx.len() <= MAX_MAP_POINTS {
+        return idx;
+    }
+    let b = idx.len().div_ceil(MAX_MAP_POINTS);
+    idx.chunks(b).filter_map(|c| c.iter().copied().max_by(|&i, &j| values[i].abs().total_cmp(&values[j].abs()))).collect()
+}
+
+/// A line series reduced to at most [`MAX_LINE_BUCKETS`] buckets keeping min and max of each
+/// (NaN gaps are kept).
+fn envelope(xs: &[f64], ys: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    if xs.len() <= 2 * MAX_LINE_BUCKETS {
+        return (xs.to_vec(), ys.to_vec());
+    }
+    let b = xs.len().div_ceil(MAX_LINE_BUCKETS);
+    let (mut ox, mut oy) = (Vec::new(), Vec::new());
+    for k in (0..xs.len()).step_by(b) {
+        let end = (k + b).min(xs.len());
+        let finite: Vec<usize> = (k..end).filter(|&i| ys[i].is_finite()).collect();
+        if let (Some(&lo), Some(&hi)) =
+            (finite.iter().min_by(|&&i, &&j| ys[i].total_cmp(&ys[j])), finite.iter().max_by(|&&i, &&j| ys[i].total_cmp(&ys[j])))
+        {
+            let (a, c) = if lo <= hi { (lo, hi) } else { (hi, lo) };
+            ox.push(xs[a]);
+            oy.push(ys[a]);
+            if c != a {
+                ox.push(xs[c]);
+                oy.push(ys[c]);
+            }
+        }
+        if finite.len() < end - k {
+            ox.push(xs[end - 1]);
+            oy.push(f64::NAN);
+        }
+    }
+    (ox, oy)
+}
+
+fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let mut r: Option<(f64, f64)> = None;
+    for v in values.filter(|v| v.is_finite()) {
+        r = Some(match r {
+            None => (v, v),
+            Some((a, b)) => (a.min(v), b.max(v)),
+        });
+    }
+    r
+}
+
+/// The shared colour range of the deviation maps [mm].
+fn colour_range(data: &ReportData<'_>) -> (f64, f64) {
+    let vals = data
+        .plans
+        .iter()
+        .flat_map(|p| p.points.iter().filter(|d| d.cutting).map(|d| mm(colour_value(d, data.colour, data.metric))));
+    match (data.colour, finite_range(vals)) {
+        (DeviationColour::Magnitude, Some((_, hi))) => (0.0, hi.max(mm(data.tolerance) * 1.05).max(1e-6)),
+        (DeviationColour::Magnitude, None) => (0.0, mm(data.tolerance).max(1e-3)),
+        (DeviationColour::Axis(_), Some((lo, hi))) => {
+            let m = lo.abs().max(hi.abs()).max(1e-6);
+            (-m, m)
+        }
+        (DeviationColour::Axis(_), None) => (-1e-3, 1e-3),
+    }
+}
+
+fn colour_label(data: &ReportData<'_>) -> String {
+    match data.colour {
+        DeviationColour::Magnitude => match data.metric {
+            ToleranceMetric::PeriodMean => "|d| period mean [mm]".into(),
+            ToleranceMetric::PeriodPeak => "|d| period peak [mm]".into(),
+        },
+        DeviationColour::Axis(k) => format!("d{} base, mean [mm]", ["x", "y", "z"][k.min(2)]),
+    }
+}
+
+/// Top view of the toolpath coloured by deviation.
+fn deviation_top_view(id: &str, data: &ReportData<'_>, plan: &ReportPlan<'_>, range: (f64, f64)) -> String {
+    let pts = plan.points;
+    let values: Vec<f64> = pts.iter().map(|p| colour_value(p, data.colour, data.metric)).collect();
+    let xr = finite_range(pts.iter().map(|p| mm(p.position_part.x))).unwrap_or((0.0, 1.0));
+    let yr = finite_range(pts.iter().map(|p| mm(p.position_part.y))).unwrap_or((0.0, 1.0));
+    let pad = 0.04 * (xr.1 - xr.0).max(yr.1 - yr.0).max(1.0);
+    let spec = AxesSpec {
+        title: format!("{}: top view", plan.name),
+        x_label: "x part [mm]".into(),
+        y_label: "y part [mm]".into(),
+        x_range: (xr.0 - pad, xr.1 + pad),
+        y_range: (yr.0 - pad, yr.1 + pad),
+        equal_aspect: true,
+        colour_bar: true,
+        tight: false,
+    };
+    let mut a = Axes::new(id, WIDE.0, WIDE.1, &spec);
+    a.begin_plot_area();
+    // The whole path (rapids included) as a thin grey line under the coloured cutting points.
+    let (lx, ly) = envelope(
+        &pts.iter().map(|p| mm(p.position_part.x)).collect::<Vec<_>>(),
+        &pts.iter().map(|p| mm(p.position_part.y)).collect::<Vec<_>>(),
+    );
+    a.line_series(&lx, &ly, &Style::stroke("#b0b0b0", 0.8));
+    let tol = mm(data.tolerance);
+    let scale = LinearScale::new(range, (0.0, 1.0));
+    for i in map_subset(pts, &values) {
+        let (x, y) = a.px(mm(pts[i].position_part.x), mm(pts[i].position_part.y));
+        let v = mm(values[i]);
+        if data.colour == DeviationColour::Magnitude && v > tol {
+            a.svg.circle(x, y, 3.6, &Style::fill(TOLERANCE_COLOUR));
+        }
+        a.svg.circle(x, y, 2.4, &Style::fill(&VIRIDIS.at(scale.map(v)).hex()));
+    }
+    failed_point_markers(&mut a, pts, |p| (mm(p.position_part.x), mm(p.position_part.y)));
+    a.end_plot_area();
+    let marks = if data.colour == DeviationColour::Magnitude { vec![(tol, "tol")] } else { vec![] };
+    a.colour_bar(&VIRIDIS, range, &colour_label(data), &marks);
+    a.finish("plot deviation-map", &format!("{}: deviation along the toolpath, top view", plan.name))
+}
+
+/// Black crosses at points without a deviation (unreachable, out of limits).
+fn failed_point_markers(a: &mut Axes, pts: &[PointDeviation], at: impl Fn(&PointDeviation) -> (f64, f64)) {
+    let failed: Vec<&PointDeviation> = pts.iter().filter(|p| !p.status.has_deviation()).collect();
+    let step = failed.len().div_ceil(MAX_MAP_POINTS).max(1);
+    let s = Style::stroke("#000000", 1.2);
+    for p in failed.iter().step_by(step) {
+        let (x, y) = at(p);
+        let (x, y) = a.px(x, y);
+        a.svg.line(x - 3.0, y - 3.0, x + 3.0, y + 3.0, &s);
+        a.svg.line(x - 3.0, y + 3.0, x + 3.0, y - 3.0, &s);
+    }
+}
+
+/// Oblique 3-D view of the toolpath coloured by deviation, with a labelled bounding box.
+fn deviation_3d_view(id: &str, data: &ReportData<'_>, plan: &ReportPlan<'_>, range: (f64, f64)) -> String {
+    let pts = plan.points;
+    let values: Vec<f64> = pts.iter().map(|p| colour_value(p, data.colour, data.metric)).collect();
+    let (w, h) = WIDE;
+    let mut svg = Svg::new(id, w, h);
+    svg.rect(0.0, 0.0, w, h, &Style::fill("#ffffff"));
+    svg.text(64.0, 19.0, &format!("{}: oblique 3-D view", plan.name), &TextStyle::new(13.0, Anchor::Start).bold());
+    let b: Vec<(f64, f64)> = (0..3)
+        .map(|k| finite_range(pts.iter().map(|p| mm(p.position_part[k]))).unwrap_or((0.0, 1.0)))
+        .map(|(lo, hi)| if hi - lo < 1.0 { (lo - 0.5, hi + 0.5) } else { (lo, hi) })
+        .collect();
+    let view = Oblique { azimuth: (-58f64).to_radians(), elevation: 28f64.to_radians() };
+    let corner = |i: usize| {
+        [
+            if i & 1 == 0 { b[0].0 } else { b[0].1 },
+            if i & 2 == 0 { b[1].0 } else { b[1].1 },
+            if i & 4 == 0 { b[2].0 } else { b[2].1 },
+        ]
+    };
+    let proj: Vec<(f64, f64, f64)> = (0..8).map(|i| view.project(corner(i))).collect();
+    let (ur, vr) = (
+        finite_range(proj.iter().map(|p| p.0)).unwrap_or((0.0, 1.0)),
+        finite_range(proj.iter().map(|p| p.1)).unwrap_or((0.0, 1.0)),
+    );
+    // Fit the projected box into the plot area with equal scale, leaving room for labels.
+    let (left, top, pw, ph) = (70.0, 40.0, w - 70.0 - 150.0, h - 40.0 - 60.0);
+    let k = (pw / (ur.1 - ur.0).max(1e-9)).min(ph / (vr.1 - vr.0).max(1e-9));
+    let (cu, cv) = (0.5 * (ur.0 + ur.1), 0.5 * (vr.0 + vr.1));
+    let (cx, cy) = (left + pw / 2.0, top + ph / 2.0);
+    let to_px = |p: [f64; 3]| {
+        let (u, v, _) = view.project(p);
+        (cx + k * (u - cu), cy - k * (v - cv))
+    };
+    // Box edges; edges touching the corner nearest the viewer are drawn last (solid).
+    let nearest = (0..8).max_by(|&i, &j| proj[i].2.total_cmp(&proj[j].2)).unwrap_or(0);
+    let farthest = 7 - nearest;
+    let mut edges = Vec::new();
+    for i in 0..8usize {
+        for bit in [1usize, 2, 4] {
+            if i & bit == 0 {
+                edges.push((i, i | bit));
+            }
+        }
+    }
+    for &(i, j) in &edges {
+        let (p, q) = (to_px(corner(i)), to_px(corner(j)));
+        let hidden = i == farthest || j == farthest;
+        let style = if hidden { Style::stroke("#c8c8c8", 1.0).dashed("3 3") } else { Style::stroke("#c8c8c8", 1.0) };
+        svg.line(p.0, p.1, q.0, q.1, &style);
+    }
+    // Ticks along three outer edges of the box (see `axis_base_corner`).
+    let axes_info = [(0usize, "x [mm]"), (1, "y [mm]"), (2, "z [mm]")];
+    for (axis, name) in axes_info {
+        let base = corner(axis_base_corner(axis, &view));
+        let (lo, hi) = b[axis];
+        let step = nice_step(hi - lo, 4);
+        let ticks = nice_ticks(lo, hi, 4);
+        let mut p0 = base;
+        p0[axis] = lo;
+        let mut p1 = base;
+        p1[axis] = hi;
+        let (a0, a1) = (to_px(p0), to_px(p1));
+        svg.line(a0.0, a0.1, a1.0, a1.1, &Style::stroke("#444444", 1.2));
+        // Tick direction: away from the box centre on screen.
+        let centre = to_px([0.5 * (b[0].0 + b[0].1), 0.5 * (b[1].0 + b[1].1), 0.5 * (b[2].0 + b[2].1)]);
+        let mid = ((a0.0 + a1.0) / 2.0, (a0.1 + a1.1) / 2.0);
+        let (mut dx, mut dy) = (mid.0 - centre.0, mid.1 - centre.1);
+        let n = (dx * dx + dy * dy).sqrt().max(1e-9);
+        dx /= n;
+        dy /= n;
+        let anchor = if dx > 0.3 {
+            Anchor::Start
+        } else if dx < -0.3 {
+            Anchor::End
+        } else {
+            Anchor::Middle
+        };
+        for t in &ticks {
+            let mut p = base;
+            p[axis] = *t;
+            let (x, y) = to_px(p);
+            svg.line(x, y, x + 5.0 * dx, y + 5.0 * dy, &Style::stroke("#444444", 1.0));
+            svg.text(x + 9.0 * dx, y + 9.0 * dy + 4.0, &tick_label(*t, step), &TextStyle::new(10.0, anchor));
+        }
+        // Axis name beyond the tick labels (the vertical axis: above its top end).
+        if axis == 2 {
+            svg.text(a1.0, a1.1 - 12.0, name, &TextStyle::new(12.0, Anchor::Middle).bold());
+        } else {
+            svg.text(mid.0 + 36.0 * dx, mid.1 + 36.0 * dy + 4.0, name, &TextStyle::new(12.0, Anchor::Middle).bold());
+        }
+    }
+    // Points, far first.
+    let mut order = map_subset(pts, &values);
+    order.sort_by(|&i, &j| {
+        let di = view.project([pts[i].position_part.x, pts[i].position_part.y, pts[i].position_part.z]).2;
+        let dj = view.project([pts[j].position_part.x, pts[j].position_part.y, pts[j].position_part.z]).2;
+        di.total_cmp(&dj).then(i.cmp(&j))
+    });
+    let scale = LinearScale::new(range, (0.0, 1.0));
+    let tol = mm(data.tolerance);
+    for i in order {
+        let p = pts[i].position_part;
+        let (x, y) = to_px([mm(p.x), mm(p.y), mm(p.z)]);
+        let v = mm(values[i]);
+        if data.colour == DeviationColour::Magnitude && v > tol {
+            svg.circle(x, y, 3.6, &Style::fill(TOLERANCE_COLOUR));
+        }
+        svg.circle(x, y, 2.4, &Style::fill(&VIRIDIS.at(scale.map(v)).hex()));
+    }
+    let marks = if data.colour == DeviationColour::Magnitude { vec![(tol, "tol")] } else { vec![] };
+    colour_bar(&mut svg, w - 118.0 + 34.0, 30.0, h - 30.0 - 46.0, &VIRIDIS, range, &colour_label(data), &marks);
+    svg.finish("plot deviation-3d", &format!("{}: deviation along the toolpath, oblique 3-D view", plan.name))
+}
+
+/// The box corner whose edge along `axis` is drawn with ticks: an outer (silhouette) edge on
+/// the lower/front side of the view.
+fn axis_base_corner(axis: usize, view: &Oblique) -> usize {
+    // For x and y: the edge at z min on the side nearest the viewer in the other horizontal axis;
+    // for z: the vertical edge at the left of the screen.
+    let (sa, ca) = view.azimuth.sin_cos();
+    let near_x = ca > 0.0; // viewer on +x side
+    let near_y = sa > 0.0;
+    match axis {
+        0 => {
+            if near_y {
+                2
+            } else {
+                0
+            }
+        }
+        1 => {
+            if near_x {
+                1
+            } else {
+                0
+            }
+        }
+        _ => {
+            // Leftmost corner on screen among the bottom ones (screen right = (-sa, ca)).
+            let x_bit = if -sa > 0.0 { 0 } else { 1 };
+            let y_bit = if ca > 0.0 { 0 } else { 2 };
+            x_bit | y_bit
+        }
+    }
+}
+
+/// Line plot of a quantity along the path for every plan.
+fn along_path_plot(
+    id: &str,
+    title: &str,
+    y_label: &str,
+    data: &ReportData<'_>,
+    series: &dyn Fn(&ReportPlan<'_>) -> Option<Vec<f64>>,
+    tolerance: Option<f64>,
+) -> Option<String> {
+    let lines: Vec<(usize, Vec<f64>, Vec<f64>)> = data
+        .plans
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| series(p).map(|ys| (i, path_length(p.points).into_iter().map(mm).collect(), ys)))
+        .collect();
+    if lines.is_empty() {
+        return None;
+    }
+    let xr = finite_range(lines.iter().flat_map(|l| l.1.iter().copied())).unwrap_or((0.0, 1.0));
+    let yr = finite_range(lines.iter().flat_map(|l| l.2.iter().copied()).chain(tolerance)).unwrap_or((0.0, 1.0));
+    let spec = AxesSpec {
+        title: title.into(),
+        x_label: "path length [mm]".into(),
+        y_label: y_label.into(),
+        x_range: xr,
+        y_range: (yr.0.min(0.0), yr.1 * 1.08 + 1e-12),
+        equal_aspect: false,
+        colour_bar: false,
+        tight: false,
+    };
+    let mut a = Axes::new(id, WIDE.0, WIDE.1, &spec);
+    a.begin_plot_area();
+    for (i, xs, ys) in &lines {
+        let (ex, ey) = envelope(xs, ys);
+        a.line_series(&ex, &ey, &Style::stroke(plan_colour(*i), 1.6).dashed(PLAN_DASHES[*i % PLAN_DASHES.len()]));
+    }
+    a.end_plot_area();
+    if let Some(t) = tolerance {
+        a.hline(t, &format!("tolerance {t:.3} mm"), &Style::stroke(TOLERANCE_COLOUR, 1.5).dashed("6 4"));
+    }
+    let names: Vec<(usize, String)> = lines.iter().map(|l| (l.0, data.plans[l.0].name.clone())).collect();
+    if names.len() > 1 {
+        let entries: Vec<(&str, &str, &str)> =
+            names.iter().map(|(i, n)| (plan_colour(*i), PLAN_DASHES[*i % PLAN_DASHES.len()], n.as_str())).collect();
+        a.legend(&entries);
+    }
+    Some(a.finish("plot along-path", title))
+}
+
+/// Heatmap of one stiffness component on one slice, with the footprints.
+fn stiffness_heatmap(id: &str, maps: &StiffnessMaps, slice: &StiffnessSlice, comp: usize, range: (f64, f64)) -> String {
+    let (nx, ny) = (maps.x.len(), maps.y.len());
+    let dx = if nx > 1 { maps.x[1] - maps.x[0] } else { 0.1 };
+    let dy = if ny > 1 { maps.y[1] - maps.y[0] } else { 0.1 };
+    let x0 = mm(maps.x.first().copied().unwrap_or(0.0) - dx / 2.0);
+    let x1 = mm(maps.x.last().copied().unwrap_or(0.0) + dx / 2.0);
+    let y0 = mm(maps.y.first().copied().unwrap_or(0.0) - dy / 2.0);
+    let y1 = mm(maps.y.last().copied().unwrap_or(0.0) + dy / 2.0);
+    let name = ["K_x", "K_y", "K_z"][comp];
+    let spec = AxesSpec {
+        title: format!("{name} at z = {:.0} mm", mm(slice.z)),
+        x_label: "x table [mm]".into(),
+        y_label: "y table [mm]".into(),
+        x_range: (x0, x1),
+        y_range: (y0, y1),
+        equal_aspect: true,
+        colour_bar: true,
+        tight: true,
+    };
+    // Height so that the plot area has the grid's aspect (margins of `Axes`: 182 px across, 76 px up).
+    let pw = HEAT.0 - 182.0;
+    let height = (76.0 + pw * (y1 - y0) / (x1 - x0).max(1e-9)).clamp(200.0, HEAT.1);
+    let mut a = Axes::new(id, HEAT.0, height, &spec);
+    a.begin_plot_area();
+    let scale = LinearScale::new(range, (0.0, 1.0));
+    a.svg.begin_crisp();
+    for j in 0..ny {
+        for i in 0..nx {
+            let v = slice.k[comp].get(i + nx * j).copied().unwrap_or(f64::NAN) / 1e3;
+            let (px0, py1) = a.px(mm(maps.x[i] - dx / 2.0), mm(maps.y[j] - dy / 2.0));
+            let (px1, py0) = a.px(mm(maps.x[i] + dx / 2.0), mm(maps.y[j] + dy / 2.0));
+            let colour = VIRIDIS.at(if v.is_finite() { scale.map(v) } else { f64::NAN }).hex();
+            // A hair wider than the cell so that no background shows between cells.
+            a.svg.rect(px0, py0, px1 - px0 + 0.4, py1 - py0 + 0.4, &Style::fill(&colour));
+        }
+    }
+    a.svg.end_group();
+    for (k, f) in maps.footprints.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = f.outline.iter().map(|p| a.px(mm(p[0]), mm(p[1]))).collect();
+        a.svg.polygon(&pts, &Style::stroke("#ffffff", 4.0));
+        a.svg.polygon(&pts, &Style::stroke(plan_colour(k), 2.0).dashed(PLAN_DASHES[k % PLAN_DASHES.len()]));
+    }
+    a.end_plot_area();
+    a.colour_bar(&VIRIDIS, range, &format!("{name} [N/mm]"), &[]);
+    a.finish("plot stiffness-map", &format!("stiffness map {name} at z = {:.0} mm (table frame)", mm(slice.z)))
+}
+
+/// The cell from above: robot base, table, workpiece footprints, dimensions.
+fn cell_sketch(id: &str, c: &CellSketch) -> String {
+    let mut xs = vec![-0.45, 0.45, c.table_centre[0] - c.table_radius, c.table_centre[0] + c.table_radius];
+    let mut ys = vec![-0.45, 0.45, c.table_centre[1] - c.table_radius, c.table_centre[1] + c.table_radius];
+    for f in &c.footprints {
+        xs.extend(f.outline.iter().map(|p| p[0]));
+        ys.extend(f.outline.iter().map(|p| p[1]));
+    }
+    let xr = finite_range(xs.into_iter().map(mm)).unwrap_or((0.0, 1.0));
+    let yr = finite_range(ys.into_iter().map(mm)).unwrap_or((0.0, 1.0));
+    let spec = AxesSpec {
+        title: format!("Cell from above ({}, robot base frame)", c.robot),
+        x_label: "x base [mm]".into(),
+        y_label: "y base [mm]".into(),
+        x_range: (xr.0 - 150.0, xr.1 + 150.0),
+        y_range: (yr.0 - 250.0, yr.1 + 150.0),
+        equal_aspect: true,
+        colour_bar: false,
+        tight: false,
+    };
+    let mut a = Axes::new(id, WIDE.0, WIDE.1, &spec);
+    a.begin_plot_area();
+    let k = (a.x.range.1 - a.x.range.0) / (a.x.domain.1 - a.x.domain.0);
+    // Robot base: a 0.9 m square plinth with the base axes.
+    let (bx0, by0) = a.px(-450.0, 450.0);
+    a.svg.rect(bx0, by0, 900.0 * k, 900.0 * k, &Style::stroke("#555555", 1.2).filled("#d9d9d9", 1.0));
+    let (ox, oy) = a.px(0.0, 0.0);
+    a.svg.circle(ox, oy, 250.0 * k, &Style::stroke("#555555", 1.0).filled("#bdbdbd", 1.0));
+    let (axx, _) = a.px(400.0, 0.0);
+    let (_, ayy) = a.px(0.0, 400.0);
+    a.svg.line(ox, oy, axx, oy, &Style::stroke("#d62728", 2.0));
+    a.svg.line(ox, oy, ox, ayy, &Style::stroke("#2ca02c", 2.0));
+    a.svg.text(axx + 3.0, oy + 4.0, "x", &TextStyle::new(11.0, Anchor::Start).coloured("#d62728").bold());
+    a.svg.text(ox, ayy - 4.0, "y", &TextStyle::new(11.0, Anchor::Middle).coloured("#2ca02c").bold());
+    a.svg.text(ox, oy + 250.0 * k + 14.0, &format!("{} base", c.robot), &TextStyle::new(11.0, Anchor::Middle));
+    // Table.
+    let (tx, ty) = a.px(mm(c.table_centre[0]), mm(c.table_centre[1]));
+    a.svg.circle(tx, ty, mm(c.table_radius) * k, &Style::stroke("#7f7f7f", 1.2).filled("#f0e6d2", 1.0));
+    a.svg.circle(tx, ty, 3.0, &Style::fill("#7f7f7f"));
+    let label = if c.table_radius_nominal {
+        format!("rotary table (drawn {:.0} mm dia., nominal)", 2.0 * mm(c.table_radius))
+    } else {
+        "rotary table".to_string()
+    };
+    a.svg.text(tx, ty + mm(c.table_radius) * k + 14.0, &label, &TextStyle::new(11.0, Anchor::Middle));
+    for (i, f) in c.footprints.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = f.outline.iter().map(|p| a.px(mm(p[0]), mm(p[1]))).collect();
+        a.svg.polygon(
+            &pts,
+            &Style::stroke(plan_colour(i), 2.0).dashed(PLAN_DASHES[i % PLAN_DASHES.len()]).filled(plan_colour(i), 0.15),
+        );
+    }
+    // Dimension: base origin to table centre along x, and the table centre's y offset.
+    let dim_y = a.y.map(a.y.domain.0) - 22.0;
+    let ds = Style::stroke("#333333", 1.0);
+    a.svg.line(ox, dim_y, tx, dim_y, &ds);
+    for x in [ox, tx] {
+        a.svg.line(x, dim_y - 5.0, x, dim_y + 5.0, &ds);
+        a.svg.line(x, dim_y, x, dim_y - 1.0, &ds);
+    }
+    a.svg.text(
+        (ox + tx) / 2.0,
+        dim_y - 5.0,
+        &format!("{:.0} mm", mm(c.table_centre[0])),
+        &TextStyle::new(11.0, Anchor::Middle).bold(),
+    );
+    if c.table_centre[1].abs() > 1e-6 {
+        a.svg.line(tx, oy, tx, ty, &ds.clone().dashed("3 2"));
+        a.svg.text(
+            tx + 4.0,
+            (oy + ty) / 2.0,
+            &format!("y {:.0} mm", mm(c.table_centre[1])),
+            &TextStyle::new(11.0, Anchor::Start),
+        );
+    }
+    a.end_plot_area();
+    if !c.footprints.is_empty() {
+        let entries: Vec<(&str, &str, &str)> = c
+            .footprints
+            .iter()
+            .enumerate()
+            .map(|(i, f)| (plan_colour(i), PLAN_DASHES[i % PLAN_DASHES.len()], f.plan.as_str()))
+            .collect();
+        a.legend(&entries);
+    }
+    a.finish("plot cell-sketch", "the cell seen from above")
+}
+
+fn num(v: f64, decimals: usize) -> String {
+    if v.is_finite() { format!("{v:.decimals$}") } else { "&#8211;".into() }
+}
+
+/// Improvement in percent (positive = smaller = better).
+fn improvement(before: f64, after: f64) -> f64 {
+    if !(before.is_finite() && after.is_finite()) || before.abs() < 1e-300 {
+        f64::NAN
+    } else {
+        100.0 * (before - after) / before.abs()
+    }
+}
+
+/// The comparison table like the published ones: max/mean per axis, points above tolerance,
+/// process time; improvement columns against the first plan.
+fn comparison_table(data: &ReportData<'_>) -> String {
+    type Row = (&'static str, &'static str, usize, fn(&ReportPlan<'_>) -> f64);
+    let rows: [Row; 11] = [
+        ("points above tolerance", "", 0, |p| p.summary.above_tolerance as f64),
+        ("process time", "s", 2, |p| p.process_time.unwrap_or(f64::NAN)),
+        ("max deviation X", "mm", 4, |p| mm(p.summary.base.max_abs.x)),
+        ("max deviation Y", "mm", 4, |p| mm(p.summary.base.max_abs.y)),
+        ("max deviation Z", "mm", 4, |p| mm(p.summary.base.max_abs.z)),
+        ("mean deviation X", "mm", 4, |p| mm(p.summary.base.mean_abs.x)),
+        ("mean deviation Y", "mm", 4, |p| mm(p.summary.base.mean_abs.y)),
+        ("mean deviation Z", "mm", 4, |p| mm(p.summary.base.mean_abs.z)),
+        ("max |d| (period mean)", "mm", 4, |p| mm(p.summary.base.max_norm)),
+        ("mean |d| (period mean)", "mm", 4, |p| mm(p.summary.base.mean_norm)),
+        ("max |SLE|", "mm", 4, |p| mm(p.summary.sle_max_abs)),
+    ];
+    let mut t = String::from("<table class=\"data\" id=\"table-deviation\">\n<thead><tr><th>robot base frame</th>");
+    for (i, p) in data.plans.iter().enumerate() {
+        let _ =
+            write!(t, "<th><span class=\"swatch\" style=\"background:{}\"></span>{}</th>", plan_colour(i), escape_xml(&p.name));
+        if i > 0 {
+            t.push_str("<th>improvement %</th>");
+        }
+    }
+    t.push_str("</tr></thead>\n<tbody>\n");
+    for (name, unit, dec, f) in rows {
+        let label = if unit.is_empty() { name.to_string() } else { format!("{name} [{unit}]") };
+        let _ = write!(t, "<tr><th>{}</th>", escape_xml(&label));
+        let first = data.plans.first().map(f).unwrap_or(f64::NAN);
+        for (i, p) in data.plans.iter().enumerate() {
+            let v = f(p);
+            let _ = write!(t, "<td>{}</td>", num(v, dec));
+            if i > 0 {
+                let imp = improvement(first, v);
+                let class = if imp > 0.05 {
+                    "better"
+                } else if imp < -0.05 {
+                    "worse"
+                } else {
+                    ""
+                };
+                let _ = write!(t, "<td class=\"{class}\">{}</td>", num(imp, 1));
+            }
+        }
+        t.push_str("</tr>\n");
+    }
+    t.push_str("</tbody></table>\n");
+    t
+}
+
+/// Point counts by status per plan.
+fn status_table(data: &ReportData<'_>) -> String {
+    let mut t = String::from("<table class=\"data\" id=\"table-points\">\n<thead><tr><th>points</th>");
+    for p in &data.plans {
+        let _ = write!(t, "<th>{}</th>", escape_xml(&p.name));
+    }
+    t.push_str("</tr></thead>\n<tbody>\n");
+    let rows: [(&str, fn(&DeviationSummary) -> usize); 7] = [
+        ("toolpath points", |s| s.points),
+        ("cutting points", |s| s.cutting_points),
+        ("ok", |s| s.ok),
+        ("near a singularity", |s| s.near_singularity),
+        ("out of joint limits", |s| s.out_of_limits),
+        ("unreachable", |s| s.unreachable),
+        ("above tolerance", |s| s.above_tolerance),
+    ];
+    for (name, f) in rows {
+        let _ = write!(t, "<tr><th>{name}</th>");
+        for p in &data.plans {
+            let n = f(&p.summary);
+            let warn = n > 0 && matches!(name, "out of joint limits" | "unreachable" | "above tolerance" | "near a singularity");
+            let _ = write!(t, "<td{}>{n}</td>", if warn { " class=\"worse\"" } else { "" });
+        }
+        t.push_str("</tr>\n");
+    }
+    t.push_str("<tr><th>setup</th>");
+    for p in &data.plans {
+        let _ = write!(t, "<td class=\"text\">{}</td>", escape_xml(&p.setup));
+    }
+    t.push_str("</tr>\n</tbody></table>\n");
+    t
+}
+
+fn modal_table(m: &ModalTable) -> String {
+    let mut t = format!(
+        "<p>{}</p>\n<table class=\"data\" id=\"table-modes\">\n<thead><tr><th>mode</th><th>frequency [Hz]</th><th>damping ratio [%]</th><th>description</th></tr></thead>\n<tbody>\n",
+        escape_xml(&m.pose)
+    );
+    for (i, r) in m.modes.iter().enumerate() {
+        let _ = writeln!(
+            t,
+            "<tr><th>{}</th><td>{}</td><td>{}</td><td class=\"text\">{}</td></tr>",
+            i + 1,
+            num(r.frequency_hz, 2),
+            r.damping_ratio.map_or("&#8211;".to_string(), |z| num(z * 100.0, 2)),
+            escape_xml(&r.description)
+        );
+    }
+    t.push_str("</tbody></table>\n");
+    t
+}
+
+const CSS: &str = "body{font-family:sans-serif;margin:0;padding:16px 24px;color:#222;background:#fff;max-width:1216px}\
+h1{font-size:22px;margin:4px 0 8px}h2{font-size:17px;margin:26px 0 8px;border-bottom:1px solid #ccc;padding-bottom:3px}\
+p.lead{margin:4px 0 10px;color:#444}.grid{display:grid;grid-template-columns:580px 580px;gap:16px 24px}\
+.grid3{display:grid;grid-template-columns:386px 386px 386px;gap:12px 13px}figure{margin:0}\
+figcaption{font-size:12px;color:#555;margin-top:2px}svg.plot{display:block;border:1px solid #e2e2e2}\
+table.data{border-collapse:collapse;font-size:13px;margin:6px 0 10px}table.data th,table.data td{border:1px solid #ccc;padding:3px 8px}\
+table.data td{text-align:right;font-variant-numeric:tabular-nums}table.data td.text{text-align:left}table.data thead th{background:#f0f0f0}\
+table.data tbody th{text-align:left;font-weight:normal;background:#fafafa}td.better{color:#1a7f37}td.worse{color:#b42318;font-weight:bold}\
+.swatch{display:inline-block;width:10px;height:10px;margin-right:5px;border-radius:2px}\
+ul.warnings li{color:#8a4b00}ul.notes li{color:#555}table.info th{text-align:left;padding-right:12px;font-weight:normal;color:#555}\
+table.info{font-size:13px}";
+
+/// Renders the report as one HTML document.
+pub fn render_html(data: &ReportData<'_>) -> String {
+    let mut h = String::with_capacity(1 << 20);
+    h.push_str("<!DOCTYPE html>\n<html xmlns=\"http://www.w3.org/1999/xhtml\" lang=\"en\">\n<head>\n<meta charset=\"utf-8\"/>\n");
+    h.push_str("<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; style-src 'unsafe-inline'; img-src data:\"/>\n");
+    let _ = writeln!(h, "<title>{}</title>\n<style>{CSS}</style>\n</head>\n<body>", escape_xml(&data.title));
+    let _ = writeln!(h, "<h1>{}</h1>", escape_xml(&data.title));
+    let tol = mm(data.tolerance);
+    let metric = match data.metric {
+        ToleranceMetric::PeriodMean => "period-mean deviation magnitude",
+        ToleranceMetric::PeriodPeak => "per-tooth-period peak deviation magnitude",
+    };
+    let _ = writeln!(
+        h,
+        "<p class=\"lead\">Tolerance {tol:.3} mm on the {metric}. Red halo: points above the tolerance; crosses: points without a pose (unreachable or out of joint limits).</p>"
+    );
+    h.push_str("<table class=\"info\">\n");
+    for (k, v) in &data.run_info {
+        let _ = writeln!(h, "<tr><th>{}</th><td>{}</td></tr>", escape_xml(k), escape_xml(v));
+    }
+    h.push_str("</table>\n");
+
+    if !data.warnings.is_empty() {
+        h.push_str("<h2 id=\"warnings\">Warnings</h2>\n<ul class=\"warnings\">\n");
+        for w in &data.warnings {
+            let _ = writeln!(h, "<li>{}</li>", escape_xml(w));
+        }
+        h.push_str("</ul>\n");
+    }
+
+    h.push_str("<h2 id=\"tables\">Deviation, points and process time</h2>\n");
+    h.push_str(&comparison_table(data));
+    h.push_str(&status_table(data));
+    h.push_str("<p class=\"lead\">Max X, Y, Z: quasi-static per-tooth-period peaks (an upper bound); mean: tooth-period means; improvement against the first column.</p>\n");
+
+    if !data.plans.is_empty() {
+        h.push_str("<h2 id=\"deviation-maps\">Deviation along the toolpath</h2>\n<div class=\"grid\">\n");
+        let range = colour_range(data);
+        for (i, p) in data.plans.iter().enumerate() {
+            let _ = writeln!(h, "<figure>{}</figure>", deviation_top_view(&format!("map-top-{i}"), data, p, range));
+            let _ = writeln!(h, "<figure>{}</figure>", deviation_3d_view(&format!("map-3d-{i}"), data, p, range));
+        }
+        h.push_str("</div>\n");
+    }
+
+    h.push_str("<h2 id=\"along-path\">Force, deviation and feed along the path</h2>\n<div class=\"grid\">\n");
+    let metric = data.metric;
+    let dev_label = match metric {
+        ToleranceMetric::PeriodMean => "|d| period mean [mm]",
+        ToleranceMetric::PeriodPeak => "|d| period peak [mm]",
+    };
+    let deviation = move |p: &ReportPlan<'_>| {
+        Some(p.points.iter().map(|d| if d.cutting { mm(d.magnitude(metric)) } else { f64::NAN }).collect())
+    };
+    if let Some(s) =
+        along_path_plot("path-deviation", "Deviation magnitude along the path", dev_label, data, &deviation, Some(tol))
+    {
+        let _ = writeln!(h, "<figure>{s}</figure>");
+    }
+    let force =
+        |p: &ReportPlan<'_>| Some(p.points.iter().map(|d| if d.cutting { d.force_base.mean.norm() } else { f64::NAN }).collect());
+    if let Some(s) =
+        along_path_plot("path-force", "Cutting force along the path (tooth-period mean)", "|F| [N]", data, &force, None)
+    {
+        let _ = writeln!(h, "<figure>{s}</figure>");
+    }
+    let feed = |p: &ReportPlan<'_>| {
+        p.feed.map(|f| f.iter().zip(p.points).map(|(v, d)| if d.cutting { v * 60e3 } else { f64::NAN }).collect())
+    };
+    if let Some(s) = along_path_plot("path-feed", "Feed rate along the path", "feed [mm/min]", data, &feed, None) {
+        let _ = writeln!(h, "<figure>{s}</figure>");
+    }
+    h.push_str("</div>\n");
+
+    if let Some(m) = &data.stiffness {
+        if !m.slices.is_empty() && !m.x.is_empty() && !m.y.is_empty() {
+            let _ = writeln!(
+                h,
+                "<h2 id=\"stiffness\">Stiffness maps (Eq. 15) with the workpiece footprint</h2>\n<p class=\"lead\">{} Grey cells: no pose.</p>\n<div class=\"grid3\">",
+                escape_xml(&m.note)
+            );
+            for comp in 0..3 {
+                let range = finite_range(m.slices.iter().flat_map(|s| s.k[comp].iter().map(|v| v / 1e3))).unwrap_or((0.0, 1.0));
+                for (si, s) in m.slices.iter().enumerate() {
+                    let _ = write!(h, "<figure style=\"grid-column:{};grid-row:{}\">", comp + 1, si + 1);
+                    h.push_str(&stiffness_heatmap(&format!("stiffness-{si}-{comp}"), m, s, comp, range));
+                    h.push_str("</figure>\n");
+                }
+            }
+            h.push_str("</div>\n");
+        }
+    }
+
+    if let Some(c) = &data.cell {
+        let _ = writeln!(
+            h,
+            "<h2 id=\"cell\">The cell</h2>\n<div class=\"grid\">\n<figure>{}</figure>\n</div>",
+            cell_sketch("cell-sketch", c)
+        );
+    }
+
+    h.push_str("<h2 id=\"modes\">Natural frequencies</h2>\n");
+    match &data.modal {
+        Some(m) => h.push_str(&modal_table(m)),
+        None => h.push_str("<p class=\"lead\">Not computed in this run.</p>\n"),
+    }
+
+    if !data.notes.is_empty() {
+        h.push_str("<h2 id=\"notes\">Notes</h2>\n<ul class=\"notes\">\n");
+        for n in &data.notes {
+            let _ = writeln!(h, "<li>{}</li>", escape_xml(n));
+        }
+        h.push_str("</ul>\n");
+    }
+    h.push_str("</body>\n</html>\n");
+    h
+}
+
+/// Renders and writes the report at `path` (atomically).
+pub fn write_html_report(path: &Path, data: &ReportData<'_>) -> Result<(), OutputError> {
+    write_atomic_bytes(path, render_html(data).as_bytes()).map_err(|e| OutputError::io(path, e))
+}

@@ -1,0 +1,257 @@
+//! Builds the HTML report's data ([`crate::html_report::ReportData`]) from the runs of
+//! `simulate` and `optimize`, computes the report's stiffness maps (Eq. 15, on a grid around
+//! the workpiece footprints) and writes the report beside the other outputs.
+
+use crate::html_report::{CellSketch, Footprint, ReportData, ReportPlan, StiffnessMaps, StiffnessSlice, write_html_report};
+use crate::job::Job;
+use crate::optimize::{Optimization, Plan};
+use crate::simulate::{RunError, Simulation};
+use robomach::cell::Cell;
+use robomach::deviation::PointDeviation;
+use robomach::stiffness_map::{MapGrid, MapModel, MapSettings, MapStatus, stiffness_map};
+use std::path::{Path, PathBuf};
+
+/// Grid cells along the longer side of the report's stiffness maps.
+const MAP_CELLS: f64 = 24.0;
+/// Margin of the stiffness-map box around the footprints [m].
+const MAP_MARGIN: f64 = 0.15;
+/// Table radius drawn when the job gives none [m].
+const NOMINAL_TABLE_RADIUS: f64 = 0.5;
+
+/// Convex hull of points (Andrew's monotone chain), counter-clockwise, without repeated ends.
+pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut p: Vec<[f64; 2]> = points.iter().copied().filter(|q| q[0].is_finite() && q[1].is_finite()).collect();
+    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * p.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 { Box::new(p.iter()) } else { Box::new(p.iter().rev()) };
+        for &q in iter {
+            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// Footprint (convex hull of the cutting points) in the robot base frame [m].
+fn footprint_base(points: &[PointDeviation]) -> Vec<[f64; 2]> {
+    let pts: Vec<[f64; 2]> = points.iter().filter(|p| p.cutting).map(|p| [p.position_base.x, p.position_base.y]).collect();
+    convex_hull(&pts)
+}
+
+/// The same footprint in the table frame, and the cutting points' z range there [m].
+fn footprint_table(points: &[PointDeviation], cell: &Cell) -> (Vec<[f64; 2]>, Option<(f64, f64)>) {
+    let inv = cell.table.frame().inverse();
+    let mut z: Option<(f64, f64)> = None;
+    let mut pts = Vec::new();
+    for p in points.iter().filter(|p| p.cutting) {
+        let t = inv.transform_point(&p.position_base);
+        if t.iter().all(|v| v.is_finite()) {
+            pts.push([t.x, t.y]);
+            z = Some(z.map_or((t.z, t.z), |(a, b)| (a.min(t.z), b.max(t.z))));
+        }
+    }
+    (convex_hull(&pts), z)
+}
+
+/// Eq. 15 stiffness maps around the footprints of `plans` (table frame), at up to three heights
+/// spanning the cutting points (bottom, middle, top); the tool spin of the first plan's cell.
+pub fn report_stiffness_maps(job: &Job, plans: &[(&str, &[PointDeviation], Cell)]) -> Option<StiffnessMaps> {
+    let (_, _, cell0) = plans.first()?;
+    let mut footprints = Vec::new();
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for (name, points, cell) in plans {
+        let (outline, z) = footprint_table(points, cell);
+        for q in &outline {
+            for k in 0..2 {
+                lo[k] = lo[k].min(q[k]);
+                hi[k] = hi[k].max(q[k]);
+            }
+        }
+        if let Some((a, b)) = z {
+            lo[2] = lo[2].min(a);
+            hi[2] = hi[2].max(b);
+        }
+        footprints.push(Footprint { plan: name.to_string(), outline });
+    }
+    if !(lo.iter().chain(&hi).all(|v| v.is_finite())) {
+        return None;
+    }
+    let side = (hi[0] - lo[0]).max(hi[1] - lo[1]) + 2.0 * MAP_MARGIN;
+    // Spacing: a round number of millimetres giving about MAP_CELLS cells along the longer side.
+    let spacing = ((side / MAP_CELLS) * 1e3).ceil().max(1.0) * 1e-3;
+    let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+    let half = |k: usize| ((hi[k] - lo[k]) / 2.0 + MAP_MARGIN).max(spacing);
+    let heights: Vec<f64> = if hi[2] - lo[2] < 1e-3 { vec![lo[2]] } else { vec![lo[2], (lo[2] + hi[2]) / 2.0, hi[2]] };
+    let model = MapModel::new(&job.robot, cell0).ok()?;
+    let settings =
+        MapSettings { force: robomach::joint_compliance::EQ15_FORCE, limit_margin: job.path.limit_margin, home: job.path.home };
+    let mut slices = Vec::new();
+    let (mut xs, mut ys) = (Vec::new(), Vec::new());
+    for z in heights {
+        let grid = MapGrid {
+            min: nalgebra::Vector3::new(centre[0] - half(0), centre[1] - half(1), z),
+            max: nalgebra::Vector3::new(centre[0] + half(0), centre[1] + half(1), z),
+            spacing,
+        };
+        grid.validate().ok()?;
+        let [nx, ny, _] = grid.counts();
+        xs = (0..nx).map(|i| grid.min.x + i as f64 * spacing).collect();
+        ys = (0..ny).map(|j| grid.min.y + j as f64 * spacing).collect();
+        let points = stiffness_map(&model, &grid, &settings, &|_, _| {});
+        let k = std::array::from_fn(|c| {
+            points.iter().map(|p| if p.status == MapStatus::Ok { p.stiffness[c] } else { f64::NAN }).collect()
+        });
+        slices.push(StiffnessSlice { z, k });
+    }
+    Some(StiffnessMaps {
+        x: xs,
+        y: ys,
+        slices,
+        footprints,
+        note: format!(
+            "Eq. 15: K_i = |F_i / d_i| for F = (-100, -100, 100) N, tool along -z of the robot base, tool spin {:.1} deg; {:.0} mm grid in the table frame at the bottom, middle and top of the cutting points.",
+            cell0.tool_spin.to_degrees(),
+            spacing * 1e3
+        ),
+    })
+}
+
+fn cell_sketch(job: &Job, plans: &[(&str, &[PointDeviation])]) -> CellSketch {
+    let t = job.cell.table.frame().p;
+    CellSketch {
+        robot: job.robot.name.clone(),
+        table_centre: [t.x, t.y],
+        table_radius: NOMINAL_TABLE_RADIUS,
+        table_radius_nominal: true,
+        footprints: plans.iter().map(|(n, p)| Footprint { plan: n.to_string(), outline: footprint_base(p) }).collect(),
+    }
+}
+
+fn setup_text(cell: &Cell) -> String {
+    let p = &cell.placement;
+    format!(
+        "x {:.1} mm, y {:.1} mm, z {:.1} mm, rotation {:.2} deg, tool spin {:.2} deg",
+        p.x * 1e3,
+        p.y * 1e3,
+        p.z * 1e3,
+        p.rotation.to_degrees(),
+        cell.tool_spin.to_degrees()
+    )
+}
+
+fn run_info(job: &Job) -> Vec<(String, String)> {
+    vec![
+        ("robot".into(), job.robot.name.clone()),
+        ("tool".into(), format!("{} (D {} mm, {} teeth)", job.tool.name, job.tool.diameter * 1e3, job.tool.teeth)),
+        ("material".into(), format!("{} ({})", job.material.id, job.material.origin)),
+        ("job file".into(), job.source.display().to_string()),
+    ]
+}
+
+/// The report data of a simulation.
+pub fn simulation_report<'a>(job: &Job, sim: &'a Simulation, stiffness: bool) -> ReportData<'a> {
+    let plan = ReportPlan {
+        name: "as programmed".into(),
+        points: &sim.points,
+        feed: None,
+        summary: sim.summary,
+        process_time: None,
+        setup: setup_text(&job.cell),
+    };
+    ReportData {
+        title: job.title.clone(),
+        run_info: run_info(job),
+        tolerance: job.tolerance,
+        metric: job.tolerance_metric,
+        colour: job.report_colour,
+        plans: vec![plan],
+        stiffness: if stiffness { report_stiffness_maps(job, &[("as programmed", &sim.points, job.cell)]) } else { None },
+        cell: Some(cell_sketch(job, &[("as programmed", &sim.points)])),
+        modal: None,
+        warnings: sim.warnings.clone(),
+        notes: job.notes.clone(),
+    }
+}
+
+fn report_plan<'a>(p: &'a Plan) -> ReportPlan<'a> {
+    ReportPlan {
+        name: p.name.clone(),
+        points: &p.simulation.points,
+        feed: Some(&p.feed),
+        summary: p.summary,
+        process_time: Some(p.process_time),
+        setup: setup_text(&p.cell),
+    }
+}
+
+/// The report data of an optimization: initial, published (if any) and robomach plans.
+pub fn optimization_report<'a>(job: &Job, o: &'a Optimization, stiffness: bool) -> ReportData<'a> {
+    let mut plans: Vec<&Plan> = vec![&o.initial];
+    plans.extend(o.published.as_ref());
+    plans.push(&o.ours);
+    let named: Vec<(&str, &[PointDeviation], Cell)> =
+        plans.iter().map(|p| (p.name.as_str(), p.simulation.points.as_slice(), p.cell)).collect();
+    let mut warnings = o.notes.clone();
+    for p in &plans {
+        for w in &p.simulation.warnings {
+            let w = format!("{}: {w}", p.name);
+            if !warnings.contains(&w) {
+                warnings.push(w);
+            }
+        }
+    }
+    let sketch: Vec<(&str, &[PointDeviation])> = named.iter().map(|(n, p, _)| (*n, *p)).collect();
+    ReportData {
+        title: format!("{}: optimization", job.title),
+        run_info: run_info(job),
+        tolerance: job.optimize.upper,
+        metric: job.tolerance_metric,
+        colour: job.report_colour,
+        plans: plans.iter().map(|p| report_plan(p)).collect(),
+        stiffness: if stiffness { report_stiffness_maps(job, &named) } else { None },
+        cell: Some(cell_sketch(job, &sketch)),
+        modal: None,
+        warnings,
+        notes: job.notes.clone(),
+    }
+}
+
+/// Writes `data` as `<dir>/<stem>-report.html`; returns the path.
+pub fn write_report(data: &ReportData<'_>, dir: &Path, stem: &str) -> Result<PathBuf, RunError> {
+    let p = dir.join(format!("{stem}-report.html"));
+    write_html_report(&p, data).map_err(|e| RunError(e.to_string()))?;
+    Ok(p)
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hull_of_a_square_with_inner_points() {
+        let mut pts = vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 0.5], [0.2, 0.7], [1.0, 0.5]];
+        pts.extend([[0.0, 0.0], [f64::NAN, 3.0]]);
+        let h = convex_hull(&pts);
+        assert_eq!(h, vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]);
+        // Counter-clockwise: positive shoelace area equal to 1.
+        let area: f64 =
+            (0..h.len()).map(|i| h[i][0] * h[(i + 1) % h.len()][1] - h[(i + 1) % h.len()][0] * h[i][1]).sum::<f64>() / 2.0;
+        assert!((area - 1.0).abs() < 1e-12);
+        // Points on a circle are all on the hull.
+        let c: Vec<[f64; 2]> =
+            (0..12).map(|k| (k as f64 * std::f64::consts::TAU / 12.0).sin_cos()).map(|(s, c)| [c, s]).collect();
+        assert_eq!(convex_hull(&c).len(), 12);
+        assert_eq!(convex_hull(&[[1.0, 2.0]]).len(), 1);
+    }
+}
