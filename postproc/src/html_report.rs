@@ -235,6 +235,19 @@ fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     r
 }
 
+/// The 2nd to 98th percentile of the finite values: a colour range that near-singular outliers
+/// (stiffness peaks) do not wash out; values beyond get the end colours.
+fn robust_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let mut v: Vec<f64> = values.filter(|v| v.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    let (lo, hi) = (at(0.02), at(0.98));
+    Some(if hi > lo { (lo, hi) } else { (v[0], v[v.len() - 1]) })
+}
+
 /// The shared colour range of the deviation maps [mm].
 fn colour_range(data: &ReportData<'_>) -> (f64, f64) {
     let vals = data
@@ -774,7 +787,7 @@ table.data{border-collapse:collapse;font-size:13px;margin:6px 0 10px}table.data 
 table.data td{text-align:right;font-variant-numeric:tabular-nums}table.data td.text{text-align:left}table.data thead th{background:#f0f0f0}\
 table.data tbody th{text-align:left;font-weight:normal;background:#fafafa}td.better{color:#1a7f37}td.worse{color:#b42318;font-weight:bold}\
 .swatch{display:inline-block;width:10px;height:10px;margin-right:5px;border-radius:2px}\
-ul.warnings li{color:#8a4b00}ul.notes li{color:#555}table.info th{text-align:left;padding-right:12px;font-weight:normal;color:#555}\
+ul.warnings li{color:#8a4b00;white-space:pre-wrap}ul.notes li{color:#555}table.info th{text-align:left;padding-right:12px;font-weight:normal;color:#555}\
 table.info{font-size:13px}";
 
 /// Renders the report as one HTML document.
@@ -855,11 +868,11 @@ pub fn render_html(data: &ReportData<'_>) -> String {
         if !m.slices.is_empty() && !m.x.is_empty() && !m.y.is_empty() {
             let _ = writeln!(
                 h,
-                "<h2 id=\"stiffness\">Stiffness maps (Eq. 15) with the workpiece footprint</h2>\n<p class=\"lead\">{} Grey cells: no pose.</p>\n<div class=\"grid3\">",
+                "<h2 id=\"stiffness\">Stiffness maps (Eq. 15) with the workpiece footprint</h2>\n<p class=\"lead\">{} Grey cells: no pose. Colours span the 2nd to 98th percentile.</p>\n<div class=\"grid3\">",
                 escape_xml(&m.note)
             );
             for comp in 0..3 {
-                let range = finite_range(m.slices.iter().flat_map(|s| s.k[comp].iter().map(|v| v / 1e3))).unwrap_or((0.0, 1.0));
+                let range = robust_range(m.slices.iter().flat_map(|s| s.k[comp].iter().map(|v| v / 1e3))).unwrap_or((0.0, 1.0));
                 for (si, s) in m.slices.iter().enumerate() {
                     let _ = write!(h, "<figure style=\"grid-column:{};grid-row:{}\">", comp + 1, si + 1);
                     h.push_str(&stiffness_heatmap(&format!("stiffness-{si}-{comp}"), m, s, comp, range));
@@ -898,4 +911,119 @@ pub fn render_html(data: &ReportData<'_>) -> String {
 /// Renders and writes the report at `path` (atomically).
 pub fn write_html_report(path: &Path, data: &ReportData<'_>) -> Result<(), OutputError> {
     write_atomic_bytes(path, render_html(data).as_bytes()).map_err(|e| OutputError::io(path, e))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+    use robomach::deviation::{PeriodStats, PointStatus};
+
+    fn point(i: usize, x: f64, y: f64, d: f64, status: PointStatus) -> PointDeviation {
+        let v = Vector3::new(d, 0.0, 0.0);
+        PointDeviation {
+            index: i,
+            operation: 0,
+            motion: 0,
+            line: 1,
+            cutting: true,
+            position_part: Vector3::new(x, y, 0.01),
+            position_base: Vector3::new(1.9 + x, y, 0.66),
+            status,
+            q: Default::default(),
+            configuration: Default::default(),
+            singularity: Default::default(),
+            force_base: PeriodStats { mean: Vector3::new(10.0, 20.0, 5.0), peak: Vector3::new(12.0, 25.0, 6.0) },
+            deviation_base: PeriodStats { mean: v, peak: v * 1.5 },
+            deviation_part: PeriodStats { mean: v, peak: v * 1.5 },
+            peak_norm: d * 1.5,
+            surface_location_error: d,
+            wall_normal_mean: d,
+        }
+    }
+
+    fn sample() -> Vec<PointDeviation> {
+        (0..200)
+            .map(|i| {
+                let t = i as f64 / 200.0 * std::f64::consts::TAU;
+                let status = if i == 7 { PointStatus::Unreachable } else { PointStatus::Ok };
+                point(i, 0.05 * t.cos(), 0.03 * t.sin(), 1e-4 * (1.0 + t.sin()), status)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn report_is_well_formed_self_contained_and_complete() {
+        let before = sample();
+        let after: Vec<PointDeviation> = sample().into_iter().map(|mut p| {
+            p.deviation_base.mean *= 0.5;
+            p
+        }).collect();
+        let feed = vec![0.03; 200];
+        let summary = DeviationSummary { points: 200, cutting_points: 200, above_tolerance: 42, ..Default::default() };
+        let maps = StiffnessMaps {
+            x: vec![-0.1, 0.0, 0.1],
+            y: vec![-0.1, 0.1],
+            slices: vec![StiffnessSlice { z: 0.0, k: [vec![1e6, 2e6, f64::NAN, 1e6, 1e6, 3e6], vec![5e5; 6], vec![8e5; 6]] }],
+            footprints: vec![Footprint { plan: "a".into(), outline: vec![[-0.05, -0.03], [0.05, -0.03], [0.05, 0.03]] }],
+            note: "note".into(),
+        };
+        let data = ReportData {
+            title: "Part <A> & \"B\"".into(),
+            run_info: vec![("robot".into(), "GP225".into())],
+            tolerance: 1.5e-4,
+            plans: vec![
+                ReportPlan { name: "initial".into(), points: &before, feed: Some(&feed), summary, process_time: Some(10.0), setup: "x 0".into() },
+                ReportPlan { name: "after".into(), points: &after, feed: Some(&feed), summary: DeviationSummary { above_tolerance: 21, ..summary }, process_time: Some(12.5), setup: "x 1".into() },
+            ],
+            stiffness: Some(maps),
+            cell: Some(CellSketch { robot: "GP225".into(), table_centre: [1.9, 0.0], table_radius: 0.5, table_radius_nominal: true, footprints: vec![] }),
+            modal: Some(ModalTable { pose: "home pose".into(), modes: vec![ModeRow { frequency_hz: 12.345, damping_ratio: Some(0.02), description: "axis 1".into() }] }),
+            warnings: vec!["1 points unreachable".into()],
+            ..Default::default()
+        };
+        let html = render_html(&data);
+        assert_eq!(html, render_html(&data), "deterministic");
+        // Polyglot: the whole document parses as XML.
+        let opts = roxmltree::ParsingOptions { allow_dtd: true, ..Default::default() };
+        let doc = roxmltree::Document::parse_with_options(&html, opts).unwrap();
+        let ids: Vec<&str> = doc.descendants().filter(|n| n.has_tag_name("svg")).filter_map(|n| n.attribute("id")).collect();
+        for id in ["map-top-0", "map-3d-0", "map-top-1", "map-3d-1", "path-deviation", "path-force", "path-feed", "stiffness-0-0", "stiffness-0-1", "stiffness-0-2", "cell-sketch"] {
+            assert!(ids.contains(&id), "{id} in {ids:?}");
+        }
+        assert_eq!(doc.descendants().find(|n| n.has_tag_name("h1")).unwrap().text(), Some("Part <A> & \"B\""));
+        assert!(!html.contains("<script") && !html.contains("http://www.w3.org/2000/svg\"/>"));
+        let external = html.matches("http").count();
+        assert_eq!(external, html.matches("http://www.w3.org/").count() + html.matches("http-equiv").count(), "only namespace URIs");
+        // Tables: above tolerance 42 -> 21 is a 50 % improvement; process time 10 -> 12.5 is -25 %.
+        let table = doc.descendants().find(|n| n.attribute("id") == Some("table-deviation")).unwrap();
+        let rows: Vec<Vec<String>> = table
+            .descendants()
+            .filter(|n| n.has_tag_name("tr"))
+            .map(|r| r.children().filter(|c| c.is_element()).map(|c| c.descendants().filter(|t| t.is_text()).filter_map(|t| t.text()).collect::<String>()).collect())
+            .collect();
+        assert_eq!(rows[1], vec!["points above tolerance", "42", "21", "50.0"]);
+        assert_eq!(rows[2], vec!["process time [s]", "10.00", "12.50", "-25.0"]);
+        let modes = doc.descendants().find(|n| n.attribute("id") == Some("table-modes")).unwrap();
+        assert!(modes.descendants().any(|n| n.text() == Some("12.35")) && modes.descendants().any(|n| n.text() == Some("2.00")));
+        // The unreachable point is marked, the tolerance shows on the colour bar and as a line.
+        assert!(html.contains("tolerance 0.150 mm") && html.contains(">tol</text>"));
+        // The NaN stiffness cell is drawn in the no-data grey.
+        assert!(html.contains(&crate::svg_plot::NO_DATA.hex()));
+    }
+
+    #[test]
+    fn large_toolpaths_are_thinned_keeping_the_worst_points() {
+        let n = 3 * MAX_MAP_POINTS + 5;
+        let pts: Vec<PointDeviation> = (0..n).map(|i| point(i, i as f64 * 1e-4, 0.0, if i == 1234 { 1.0 } else { 1e-5 }, PointStatus::Ok)).collect();
+        let values: Vec<f64> = pts.iter().map(|p| p.deviation_base.mean.norm()).collect();
+        let keep = map_subset(&pts, &values);
+        assert!(keep.len() <= MAX_MAP_POINTS && keep.len() > MAX_MAP_POINTS / 2);
+        assert!(keep.contains(&1234), "the largest deviation survives");
+        let xs: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let (ex, ey) = envelope(&xs, &values);
+        assert!(ex.len() <= 2 * MAX_LINE_BUCKETS + 2);
+        assert!(ey.contains(&1.0), "the peak survives the envelope");
+    }
 }

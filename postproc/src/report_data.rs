@@ -15,6 +15,8 @@ use std::path::{Path, PathBuf};
 const MAP_CELLS: f64 = 24.0;
 /// Margin of the stiffness-map box around the footprints [m].
 const MAP_MARGIN: f64 = 0.15;
+/// Least height between map slices [m].
+const MIN_SLICE_GAP: f64 = 0.02;
 /// Table radius drawn when the job gives none [m].
 const NOMINAL_TABLE_RADIUS: f64 = 0.5;
 
@@ -91,7 +93,8 @@ pub fn report_stiffness_maps(job: &Job, plans: &[(&str, &[PointDeviation], Cell)
     let spacing = ((side / MAP_CELLS) * 1e3).ceil().max(1.0) * 1e-3;
     let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
     let half = |k: usize| ((hi[k] - lo[k]) / 2.0 + MAP_MARGIN).max(spacing);
-    let heights: Vec<f64> = if hi[2] - lo[2] < 1e-3 { vec![lo[2]] } else { vec![lo[2], (lo[2] + hi[2]) / 2.0, hi[2]] };
+    // One slice for thin parts, else bottom, middle and top.
+    let heights: Vec<f64> = if hi[2] - lo[2] < MIN_SLICE_GAP * 2.0 { vec![(lo[2] + hi[2]) / 2.0] } else { vec![lo[2], (lo[2] + hi[2]) / 2.0, hi[2]] };
     let model = MapModel::new(&job.robot, cell0).ok()?;
     let settings =
         MapSettings { force: robomach::joint_compliance::EQ15_FORCE, limit_margin: job.path.limit_margin, home: job.path.home };
@@ -119,7 +122,7 @@ pub fn report_stiffness_maps(job: &Job, plans: &[(&str, &[PointDeviation], Cell)
         slices,
         footprints,
         note: format!(
-            "Eq. 15: K_i = |F_i / d_i| for F = (-100, -100, 100) N, tool along -z of the robot base, tool spin {:.1} deg; {:.0} mm grid in the table frame at the bottom, middle and top of the cutting points.",
+            "Eq. 15: K_i = |F_i / d_i| for F = (-100, -100, 100) N, tool along -z of the robot base, tool spin {:.1} deg; {:.0} mm grid in the table frame, at the heights of the cutting points (one slice for parts under 40 mm high).",
             cell0.tool_spin.to_degrees(),
             spacing * 1e3
         ),
@@ -201,10 +204,12 @@ pub fn optimization_report<'a>(job: &Job, o: &'a Optimization, stiffness: bool) 
     plans.push(&o.ours);
     let named: Vec<(&str, &[PointDeviation], Cell)> =
         plans.iter().map(|p| (p.name.as_str(), p.simulation.points.as_slice(), p.cell)).collect();
+    // Warnings every plan has (reader warnings) once; the others with the plan's name.
     let mut warnings = o.notes.clone();
     for p in &plans {
         for w in &p.simulation.warnings {
-            let w = format!("{}: {w}", p.name);
+            let everywhere = plans.iter().all(|q| q.simulation.warnings.contains(w));
+            let w = if everywhere { w.clone() } else { format!("{}: {w}", p.name) };
             if !warnings.contains(&w) {
                 warnings.push(w);
             }

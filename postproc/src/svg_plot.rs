@@ -683,7 +683,8 @@ mod tests {
         assert_eq!(nice_ticks(0.0, 1.0, 5), vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]);
         assert_eq!(nice_ticks(-3.0, 7.0, 5), vec![-2.0, 0.0, 2.0, 4.0, 6.0]);
         assert_eq!(nice_ticks(1900.0, 2100.0, 4), vec![1900.0, 1950.0, 2000.0, 2050.0, 2100.0]);
-        assert_eq!(nice_step(0.037, 5), 0.005);
+        assert_eq!(nice_step(0.037, 5), 0.01);
+        assert_eq!(nice_step(0.037, 8), 0.005);
         assert_eq!(nice_step(730.0, 6), 100.0);
         assert_eq!(nice_range(0.013, 0.087, 5), (0.01, 0.09));
         for (lo, hi) in [(0.0013, 0.0871), (-512.0, 33.0), (5.0, 5.0)] {
