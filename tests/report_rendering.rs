@@ -61,7 +61,9 @@ fn browser_or_skip(test: &str) -> Option<PathBuf> {
             panic!("{test}: chromium not found and ROBOMACH_REQUIRE_PEERS=1 (apt-get install chromium)")
         }
         None => {
-            eprintln!("SKIPPED {test}: chromium not found (apt-get install chromium; ROBOMACH_REQUIRE_PEERS=1 makes this a failure)");
+            eprintln!(
+                "SKIPPED {test}: chromium not found (apt-get install chromium; ROBOMACH_REQUIRE_PEERS=1 makes this a failure)"
+            );
             None
         }
     }
@@ -70,7 +72,14 @@ fn browser_or_skip(test: &str) -> Option<PathBuf> {
 /// Runs headless chromium on `page` with `args`; returns (stdout, stderr). Killed after 120 s.
 fn chromium(browser: &Path, profile: &Path, args: &[String], page: &Path) -> (String, String) {
     let mut child = Command::new(browser)
-        .args(["--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--force-device-scale-factor=1", "--no-first-run"])
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            "--force-device-scale-factor=1",
+            "--no-first-run",
+        ])
         .args(["--disable-extensions", "--disable-background-networking", "--enable-logging=stderr", "--v=0"])
         .arg(format!("--user-data-dir={}", profile.display()))
         .args(args)
@@ -129,7 +138,9 @@ struct Probe {
 }
 
 fn parse_probe(dom: &str) -> Probe {
-    let start = dom.find("id=\"robomach-probe\"").unwrap_or_else(|| panic!("probe output in the DOM:\n{}", &dom[dom.len().saturating_sub(2000)..]));
+    let start = dom
+        .find("id=\"robomach-probe\"")
+        .unwrap_or_else(|| panic!("probe output in the DOM:\n{}", &dom[dom.len().saturating_sub(2000)..]));
     let text = &dom[start..];
     let text = &text[text.find('>').unwrap() + 1..text.find("</pre>").unwrap()];
     let mut p = Probe { boxes: vec![], page: (0, 0), resources: u32::MAX, scripts: u32::MAX };
@@ -139,7 +150,10 @@ fn parse_probe(dom: &str) -> Probe {
             "#page" => p.page = (f[1].parse().unwrap(), f[2].parse().unwrap()),
             "#resources" => p.resources = f[1].parse().unwrap(),
             "#scripts" => p.scripts = f[1].parse().unwrap(),
-            id => p.boxes.push((id.to_string(), [f[1].parse().unwrap(), f[2].parse().unwrap(), f[3].parse().unwrap(), f[4].parse().unwrap()])),
+            id => p.boxes.push((
+                id.to_string(),
+                [f[1].parse().unwrap(), f[2].parse().unwrap(), f[3].parse().unwrap(), f[4].parse().unwrap()],
+            )),
         }
     }
     p
@@ -196,7 +210,8 @@ fn check_in_browser(browser: &Path, report: &Path, expected_plots: &[&str]) -> P
     // The probe copy: the report's CSP plus our inline probe script.
     let csp_old = "default-src 'none'; style-src 'unsafe-inline'; img-src data:";
     assert!(html.contains(csp_old), "the report forbids every fetch (CSP)");
-    let probe_html = html.replace(csp_old, &format!("{csp_old}; script-src 'unsafe-inline'")).replace("</body>", &format!("{PROBE}</body>"));
+    let probe_html =
+        html.replace(csp_old, &format!("{csp_old}; script-src 'unsafe-inline'")).replace("</body>", &format!("{PROBE}</body>"));
     let probe_path = dir.join("probe.html");
     std::fs::write(&probe_path, probe_html).unwrap();
     let profile = dir.join("chromium-profile");
@@ -211,7 +226,12 @@ fn check_in_browser(browser: &Path, report: &Path, expected_plots: &[&str]) -> P
     // Screenshot of the whole page (the report itself, not the copy).
     let shot = dir.join(format!("{}.png", report.file_stem().unwrap().to_string_lossy()));
     let height = probe.page.1.clamp(600, 16000);
-    let (_, log) = chromium(browser, &profile, &[format!("--screenshot={}", shot.display()), format!("--window-size=1280,{height}")], report);
+    let (_, log) = chromium(
+        browser,
+        &profile,
+        &[format!("--screenshot={}", shot.display()), format!("--window-size=1280,{height}")],
+        report,
+    );
     assert!(console_lines(&log).is_empty(), "console messages while rendering the report:\n{}", console_lines(&log).join("\n"));
     let img = read_png(&shot);
     assert_eq!((img.width, img.height), (1280, height as usize));
@@ -280,7 +300,10 @@ fn optimize_report_and_workbook_show_before_and_after() {
     assert!(parts.charts.iter().any(|c| c.contains("Feeds!$E$2:$E$") && c.contains("Feeds!$G$2:$G$")), "feed chart series");
     assert!(parts.charts.iter().any(|c| c.contains(&format!("Feeds!$H$2:$H${}", n + 1))), "deviation chart over all rows");
     assert!(parts.sheet("Before-After").contains("<drawing "), "charts on the first sheet");
-    assert!(parts.sheet("Feeds").contains(&format!("<conditionalFormatting sqref=\"H2:I{}\"", n + 1)), "colour scale on the |d| columns");
+    assert!(
+        parts.sheet("Feeds").contains(&format!("<conditionalFormatting sqref=\"H2:I{}\"", n + 1)),
+        "colour scale on the |d| columns"
+    );
     assert!(parts.sheet("Feeds").contains("<colorScale>"));
     if let Some(browser) = browser_or_skip("optimize_report_and_workbook_show_before_and_after") {
         let mut plots: Vec<String> = vec!["path-feed".into(), "cell-sketch".into(), "path-deviation".into()];
@@ -316,8 +339,13 @@ impl XlsxParts {
         let workbook = read("xl/workbook.xml").unwrap();
         let doc = roxmltree::Document::parse(&workbook).unwrap();
         // Sheets in workbook order are written as sheet1.xml, sheet2.xml, ... by rust_xlsxwriter.
-        let names: Vec<String> = doc.descendants().filter(|n| n.has_tag_name("sheet")).map(|n| n.attribute("name").unwrap().to_string()).collect();
-        let sheets = names.iter().enumerate().map(|(i, n)| (n.clone(), read(&format!("xl/worksheets/sheet{}.xml", i + 1)).unwrap())).collect();
+        let names: Vec<String> =
+            doc.descendants().filter(|n| n.has_tag_name("sheet")).map(|n| n.attribute("name").unwrap().to_string()).collect();
+        let sheets = names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| (n.clone(), read(&format!("xl/worksheets/sheet{}.xml", i + 1)).unwrap()))
+            .collect();
         XlsxParts { charts, sheets }
     }
     fn sheet(&self, name: &str) -> &str {
@@ -336,7 +364,13 @@ fn deviation_workbook_has_charts_and_colour_scales() {
     let n = points.height() - 1;
     let header: Vec<String> = points.rows().next().unwrap().iter().map(|c| c.to_string()).collect();
     let col = |h: &str| header.iter().position(|x| x == h).unwrap();
-    let letter = |c: usize| if c < 26 { ((b'A' + c as u8) as char).to_string() } else { format!("{}{}", (b'A' + (c / 26 - 1) as u8) as char, (b'A' + (c % 26) as u8) as char) };
+    let letter = |c: usize| {
+        if c < 26 {
+            ((b'A' + c as u8) as char).to_string()
+        } else {
+            format!("{}{}", (b'A' + (c / 26 - 1) as u8) as char, (b'A' + (c % 26) as u8) as char)
+        }
+    };
     let parts = XlsxParts::read(&xlsx);
     assert_eq!(parts.charts.len(), 4, "deviation magnitude, deviation per axis, force, SLE");
     let all = parts.charts.join("\n");

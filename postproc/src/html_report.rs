@@ -235,7 +235,7 @@ fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     r
 }
 
-/// The 2nd to 98th percentile of the finite values: a colour range that near-singular outliers
+/// The 5th to 95th percentile of the finite values: a colour range that near-singular outliers
 /// (stiffness peaks) do not wash out; values beyond get the end colours.
 fn robust_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     let mut v: Vec<f64> = values.filter(|v| v.is_finite()).collect();
@@ -244,7 +244,7 @@ fn robust_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     }
     v.sort_by(f64::total_cmp);
     let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-    let (lo, hi) = (at(0.02), at(0.98));
+    let (lo, hi) = (at(0.05), at(0.95));
     Some(if hi > lo { (lo, hi) } else { (v[0], v[v.len() - 1]) })
 }
 
@@ -574,6 +574,17 @@ fn stiffness_heatmap(id: &str, maps: &StiffnessMaps, slice: &StiffnessSlice, com
     a.finish("plot stiffness-map", &format!("stiffness map {name} at z = {:.0} mm (table frame)", mm(slice.z)))
 }
 
+/// "colour (dashed): plan" for each footprint, for captions.
+fn outline_legend(footprints: &[Footprint]) -> String {
+    let names = ["blue", "orange dashed", "green", "purple dotted"];
+    footprints
+        .iter()
+        .enumerate()
+        .map(|(i, f)| format!("{} {}", names[i % names.len()], escape_xml(&f.plan)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// The cell from above: robot base, table, workpiece footprints, dimensions.
 fn cell_sketch(id: &str, c: &CellSketch) -> String {
     let mut xs = vec![-0.45, 0.45, c.table_centre[0] - c.table_radius, c.table_centre[0] + c.table_radius];
@@ -733,7 +744,8 @@ fn status_table(data: &ReportData<'_>) -> String {
         let _ = write!(t, "<th>{}</th>", escape_xml(&p.name));
     }
     t.push_str("</tr></thead>\n<tbody>\n");
-    let rows: [(&str, fn(&DeviationSummary) -> usize); 7] = [
+    type CountRow = (&'static str, fn(&DeviationSummary) -> usize);
+    let rows: [CountRow; 7] = [
         ("toolpath points", |s| s.points),
         ("cutting points", |s| s.cutting_points),
         ("ok", |s| s.ok),
@@ -868,8 +880,9 @@ pub fn render_html(data: &ReportData<'_>) -> String {
         if !m.slices.is_empty() && !m.x.is_empty() && !m.y.is_empty() {
             let _ = writeln!(
                 h,
-                "<h2 id=\"stiffness\">Stiffness maps (Eq. 15) with the workpiece footprint</h2>\n<p class=\"lead\">{} Grey cells: no pose. Colours span the 2nd to 98th percentile.</p>\n<div class=\"grid3\">",
-                escape_xml(&m.note)
+                "<h2 id=\"stiffness\">Stiffness maps (Eq. 15) with the workpiece footprint</h2>\n<p class=\"lead\">{} Grey cells: no pose. Colours span the 5th to 95th percentile. Outlines: {}.</p>\n<div class=\"grid3\">",
+                escape_xml(&m.note),
+                outline_legend(&m.footprints)
             );
             for comp in 0..3 {
                 let range = robust_range(m.slices.iter().flat_map(|s| s.k[comp].iter().map(|v| v / 1e3))).unwrap_or((0.0, 1.0));
@@ -956,10 +969,13 @@ mod tests {
     #[test]
     fn report_is_well_formed_self_contained_and_complete() {
         let before = sample();
-        let after: Vec<PointDeviation> = sample().into_iter().map(|mut p| {
-            p.deviation_base.mean *= 0.5;
-            p
-        }).collect();
+        let after: Vec<PointDeviation> = sample()
+            .into_iter()
+            .map(|mut p| {
+                p.deviation_base.mean *= 0.5;
+                p
+            })
+            .collect();
         let feed = vec![0.03; 200];
         let summary = DeviationSummary { points: 200, cutting_points: 200, above_tolerance: 42, ..Default::default() };
         let maps = StiffnessMaps {
@@ -974,12 +990,35 @@ mod tests {
             run_info: vec![("robot".into(), "GP225".into())],
             tolerance: 1.5e-4,
             plans: vec![
-                ReportPlan { name: "initial".into(), points: &before, feed: Some(&feed), summary, process_time: Some(10.0), setup: "x 0".into() },
-                ReportPlan { name: "after".into(), points: &after, feed: Some(&feed), summary: DeviationSummary { above_tolerance: 21, ..summary }, process_time: Some(12.5), setup: "x 1".into() },
+                ReportPlan {
+                    name: "initial".into(),
+                    points: &before,
+                    feed: Some(&feed),
+                    summary,
+                    process_time: Some(10.0),
+                    setup: "x 0".into(),
+                },
+                ReportPlan {
+                    name: "after".into(),
+                    points: &after,
+                    feed: Some(&feed),
+                    summary: DeviationSummary { above_tolerance: 21, ..summary },
+                    process_time: Some(12.5),
+                    setup: "x 1".into(),
+                },
             ],
             stiffness: Some(maps),
-            cell: Some(CellSketch { robot: "GP225".into(), table_centre: [1.9, 0.0], table_radius: 0.5, table_radius_nominal: true, footprints: vec![] }),
-            modal: Some(ModalTable { pose: "home pose".into(), modes: vec![ModeRow { frequency_hz: 12.345, damping_ratio: Some(0.02), description: "axis 1".into() }] }),
+            cell: Some(CellSketch {
+                robot: "GP225".into(),
+                table_centre: [1.9, 0.0],
+                table_radius: 0.5,
+                table_radius_nominal: true,
+                footprints: vec![],
+            }),
+            modal: Some(ModalTable {
+                pose: "home pose".into(),
+                modes: vec![ModeRow { frequency_hz: 12.345, damping_ratio: Some(0.02), description: "axis 1".into() }],
+            }),
             warnings: vec!["1 points unreachable".into()],
             ..Default::default()
         };
@@ -989,19 +1028,40 @@ mod tests {
         let opts = roxmltree::ParsingOptions { allow_dtd: true, ..Default::default() };
         let doc = roxmltree::Document::parse_with_options(&html, opts).unwrap();
         let ids: Vec<&str> = doc.descendants().filter(|n| n.has_tag_name("svg")).filter_map(|n| n.attribute("id")).collect();
-        for id in ["map-top-0", "map-3d-0", "map-top-1", "map-3d-1", "path-deviation", "path-force", "path-feed", "stiffness-0-0", "stiffness-0-1", "stiffness-0-2", "cell-sketch"] {
+        for id in [
+            "map-top-0",
+            "map-3d-0",
+            "map-top-1",
+            "map-3d-1",
+            "path-deviation",
+            "path-force",
+            "path-feed",
+            "stiffness-0-0",
+            "stiffness-0-1",
+            "stiffness-0-2",
+            "cell-sketch",
+        ] {
             assert!(ids.contains(&id), "{id} in {ids:?}");
         }
         assert_eq!(doc.descendants().find(|n| n.has_tag_name("h1")).unwrap().text(), Some("Part <A> & \"B\""));
         assert!(!html.contains("<script") && !html.contains("http://www.w3.org/2000/svg\"/>"));
         let external = html.matches("http").count();
-        assert_eq!(external, html.matches("http://www.w3.org/").count() + html.matches("http-equiv").count(), "only namespace URIs");
+        assert_eq!(
+            external,
+            html.matches("http://www.w3.org/").count() + html.matches("http-equiv").count(),
+            "only namespace URIs"
+        );
         // Tables: above tolerance 42 -> 21 is a 50 % improvement; process time 10 -> 12.5 is -25 %.
         let table = doc.descendants().find(|n| n.attribute("id") == Some("table-deviation")).unwrap();
         let rows: Vec<Vec<String>> = table
             .descendants()
             .filter(|n| n.has_tag_name("tr"))
-            .map(|r| r.children().filter(|c| c.is_element()).map(|c| c.descendants().filter(|t| t.is_text()).filter_map(|t| t.text()).collect::<String>()).collect())
+            .map(|r| {
+                r.children()
+                    .filter(|c| c.is_element())
+                    .map(|c| c.descendants().filter(|t| t.is_text()).filter_map(|t| t.text()).collect::<String>())
+                    .collect()
+            })
             .collect();
         assert_eq!(rows[1], vec!["points above tolerance", "42", "21", "50.0"]);
         assert_eq!(rows[2], vec!["process time [s]", "10.00", "12.50", "-25.0"]);
@@ -1016,7 +1076,8 @@ mod tests {
     #[test]
     fn large_toolpaths_are_thinned_keeping_the_worst_points() {
         let n = 3 * MAX_MAP_POINTS + 5;
-        let pts: Vec<PointDeviation> = (0..n).map(|i| point(i, i as f64 * 1e-4, 0.0, if i == 1234 { 1.0 } else { 1e-5 }, PointStatus::Ok)).collect();
+        let pts: Vec<PointDeviation> =
+            (0..n).map(|i| point(i, i as f64 * 1e-4, 0.0, if i == 1234 { 1.0 } else { 1e-5 }, PointStatus::Ok)).collect();
         let values: Vec<f64> = pts.iter().map(|p| p.deviation_base.mean.norm()).collect();
         let keep = map_subset(&pts, &values);
         assert!(keep.len() <= MAX_MAP_POINTS && keep.len() > MAX_MAP_POINTS / 2);

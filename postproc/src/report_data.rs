@@ -94,7 +94,8 @@ pub fn report_stiffness_maps(job: &Job, plans: &[(&str, &[PointDeviation], Cell)
     let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
     let half = |k: usize| ((hi[k] - lo[k]) / 2.0 + MAP_MARGIN).max(spacing);
     // One slice for thin parts, else bottom, middle and top.
-    let heights: Vec<f64> = if hi[2] - lo[2] < MIN_SLICE_GAP * 2.0 { vec![(lo[2] + hi[2]) / 2.0] } else { vec![lo[2], (lo[2] + hi[2]) / 2.0, hi[2]] };
+    let heights: Vec<f64> =
+        if hi[2] - lo[2] < MIN_SLICE_GAP * 2.0 { vec![(lo[2] + hi[2]) / 2.0] } else { vec![lo[2], (lo[2] + hi[2]) / 2.0, hi[2]] };
     let model = MapModel::new(&job.robot, cell0).ok()?;
     let settings =
         MapSettings { force: robomach::joint_compliance::EQ15_FORCE, limit_margin: job.path.limit_margin, home: job.path.home };
