@@ -327,6 +327,10 @@ pub struct OutputSpec {
     pub workbook: Option<bool>,
     /// Write the CSV files (default true).
     pub csv: Option<bool>,
+    /// Write the HTML report (default true).
+    pub report: Option<bool>,
+    /// What colours the report's deviation maps: "magnitude" (default), "x", "y" or "z".
+    pub report_colour: Option<String>,
 }
 
 /// One operation in SI.
@@ -381,6 +385,10 @@ pub struct Job {
     pub workbook: bool,
     /// Write CSV.
     pub csv: bool,
+    /// Write the HTML report.
+    pub report: bool,
+    /// Colour of the report's deviation maps.
+    pub report_colour: crate::html_report::DeviationColour,
     /// Notes for the outputs (estimates, assumptions).
     pub notes: Vec<String>,
     /// Optimization settings.
@@ -639,6 +647,13 @@ impl Job {
             "peak" => robomach::deviation::ToleranceMetric::PeriodPeak,
             other => return Err(format!("tolerance_metric: expected \"mean\" or \"peak\", got \"{other}\"")),
         };
+        let report_colour = match raw.output.report_colour.as_deref().unwrap_or("magnitude") {
+            "magnitude" => crate::html_report::DeviationColour::Magnitude,
+            "x" => crate::html_report::DeviationColour::Axis(0),
+            "y" => crate::html_report::DeviationColour::Axis(1),
+            "z" => crate::html_report::DeviationColour::Axis(2),
+            other => return Err(format!("output.report_colour: expected \"magnitude\", \"x\", \"y\" or \"z\", got \"{other}\"")),
+        };
         // Operations
         if raw.operation.is_empty() {
             return Err("operation: expected at least one [[operation]] with a program".into());
@@ -698,6 +713,8 @@ impl Job {
             output_dir,
             workbook: raw.output.workbook.unwrap_or(true),
             csv: raw.output.csv.unwrap_or(true),
+            report: raw.output.report.unwrap_or(true),
+            report_colour,
             notes,
             optimize,
             nc_options,

@@ -387,6 +387,9 @@ pub fn write_optimize_outputs(job: &Job, o: &Optimization, dir: &Path, stem: &st
     write_optimize_workbook(&mut wb, o).map_err(|e| RunError(format!("{}: {e}", p.display())))?;
     save_workbook_atomic(&p, &mut wb).map_err(|e| RunError(e.to_string()))?;
     files.push(p);
+    if job.report {
+        files.push(crate::report_data::write_report(&crate::report_data::optimization_report(job, o, true), dir, stem)?);
+    }
     Ok(OptimizeOutputs { files, notes })
 }
 
@@ -413,6 +416,7 @@ fn write_optimize_workbook(wb: &mut Workbook, o: &Optimization) -> Result<(), ru
         ws.write_number_with_format(row, 4, f(&o.ours), &num)?;
         ws.write_number_with_format(row, 5, improvement(i, f(&o.ours)), &num)?;
     }
+    add_feed_charts(ws, o)?;
     let ws = wb.add_worksheet();
     ws.set_name("Setups")?;
     for (c, h) in ["plan", "x [mm]", "y [mm]", "z [mm]", "rotation [deg]", "tool spin [deg]"].iter().enumerate() {
@@ -462,7 +466,33 @@ fn write_optimize_workbook(wb: &mut Workbook, o: &Optimization) -> Result<(), ru
             }
         }
     }
+    crate::workbook_charts::three_colour_scale(ws, 1, o.points.len() as u32, 7, 8, crate::workbook_charts::SCALE_GOOD_TO_BAD)?;
     Ok(())
+}
+
+/// Charts of the "Feeds" sheet's series, on the before/after sheet.
+fn add_feed_charts(ws: &mut rust_xlsxwriter::Worksheet, o: &Optimization) -> Result<(), rust_xlsxwriter::XlsxError> {
+    use crate::workbook_charts::{ChartData, insert_charts, line_chart};
+    if o.points.is_empty() {
+        return Ok(());
+    }
+    let data = ChartData { sheet: "Feeds", first_row: 1, last_row: o.points.len() as u32, x_col: 0 };
+    let mut feeds = vec![("initial", 4u16)];
+    if o.published.is_some() {
+        feeds.push(("published", 5));
+    }
+    feeds.push(("robomach", 6));
+    let charts = [
+        line_chart("Feed rate along the toolpath", "point index", "feed [mm/min]", &data, &feeds),
+        line_chart(
+            "Deviation magnitude before and after",
+            "point index",
+            "|d| period mean [mm]",
+            &data,
+            &[("initial", 7), ("robomach", 8)],
+        ),
+    ];
+    insert_charts(ws, 1, 7, &charts)
 }
 
 #[cfg(test)]

@@ -258,10 +258,57 @@ fn build_deviation_workbook(
     let sheet = workbook.add_worksheet();
     sheet.set_name(SUMMARY_SHEET)?;
     write_summary_sheet(sheet, &f, info, summary)?;
+    add_point_charts(sheet, points.len())?;
     // The points sheet streams its rows to a temp file (constant memory mode).
     let sheet = workbook.add_worksheet_with_constant_memory()?;
     sheet.set_name(POINTS_SHEET)?;
-    write_points_sheet(sheet, &f, points)
+    write_points_sheet(sheet, &f, points)?;
+    // Three-colour scale on every deviation column (one rule per column).
+    let n = points.len() as u32;
+    for c in point_column("dx base mean [mm]")..=point_column("wall-normal mean [mm]") {
+        crate::workbook_charts::three_colour_scale(sheet, 1, n, c, c, crate::workbook_charts::SCALE_GOOD_TO_BAD)?;
+    }
+    Ok(())
+}
+
+/// Column index of a "Points" header.
+fn point_column(header: &str) -> u16 {
+    POINT_COLUMNS.iter().position(|(h, _)| *h == header).unwrap_or(0) as u16
+}
+
+/// Charts of the main series on the summary sheet (right of the tables), from the "Points" sheet.
+fn add_point_charts(ws: &mut Worksheet, n: usize) -> Result<(), XlsxError> {
+    use crate::workbook_charts::{ChartData, insert_charts, line_chart};
+    if n == 0 {
+        return Ok(());
+    }
+    let data = ChartData { sheet: POINTS_SHEET, first_row: 1, last_row: n as u32, x_col: point_column("index") };
+    let c = point_column;
+    let charts = [
+        line_chart(
+            "Deviation magnitude along the toolpath",
+            "point index",
+            "|d| [mm]",
+            &data,
+            &[("|d| mean", c("|d| mean [mm]")), ("|d| peak", c("|d| peak [mm]"))],
+        ),
+        line_chart(
+            "Tool deviation in the robot base (tooth-period mean)",
+            "point index",
+            "deviation [mm]",
+            &data,
+            &[("dx", c("dx base mean [mm]")), ("dy", c("dy base mean [mm]")), ("dz", c("dz base mean [mm]"))],
+        ),
+        line_chart(
+            "Cutting force in the robot base (tooth-period mean)",
+            "point index",
+            "force [N]",
+            &data,
+            &[("Fx", c("Fx mean [N]")), ("Fy", c("Fy mean [N]")), ("Fz", c("Fz mean [N]"))],
+        ),
+        line_chart("Surface location error along the toolpath", "point index", "SLE [mm]", &data, &[("SLE", c("SLE [mm]"))]),
+    ];
+    insert_charts(ws, 1, 6, &charts)
 }
 
 /// Writes `v` when finite, else leaves the cell empty.

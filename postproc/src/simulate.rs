@@ -212,9 +212,16 @@ pub fn write_outputs(job: &Job, sim: &Simulation, dir: &Path, stem: &str) -> Res
         write_summary_csv(&summary, &sim.summary).map_err(|e| RunError(e.to_string()))?;
         Ok(vec![points, summary])
     };
-    let (a, b) = rayon::join(workbook, csv);
+    let report = || -> Result<Vec<PathBuf>, RunError> {
+        if !job.report {
+            return Ok(vec![]);
+        }
+        Ok(vec![crate::report_data::write_report(&crate::report_data::simulation_report(job, sim, true), dir, stem)?])
+    };
+    let ((a, b), c) = rayon::join(|| rayon::join(workbook, csv), report);
     let mut files = a?;
     files.extend(b?);
+    files.extend(c?);
     Ok(files)
 }
 
