@@ -7,7 +7,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(name = "robomach", version, about = "Digital-Model of a machining robot: predicts the tool deviation along a CAM toolpath from joint compliance and milling forces")]
+#[command(
+    name = "robomach",
+    version,
+    about = "Digital-Model of a machining robot: predicts the tool deviation along a CAM toolpath from joint compliance and milling forces"
+)]
 struct Args {
     /// Do not draw progress bars.
     #[arg(long, global = true)]
@@ -72,6 +76,21 @@ enum Command {
         #[arg(long, default_value = "robomach-out/stiffness-map")]
         out: PathBuf,
     },
+    /// Write the Excel interchange (time, joint angles, forces; plus predicted deviations) of a
+    /// robot program or toolpath of any dialect, with a job's robot, cell, tool and material.
+    ExportExcel {
+        /// The program (.JBI, .LS, .mod/.prg, .src, .nc, .cl, ...).
+        program: PathBuf,
+        /// The job file whose settings apply (its operation's program is not read).
+        #[arg(long)]
+        job: PathBuf,
+        /// Output workbook (default: PROGRAM-interchange.xlsx beside the program).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+        /// Which [[operation]] of the job gives the cutting conditions (1-based).
+        #[arg(long, default_value_t = 1)]
+        operation: usize,
+    },
     /// List the built-in work materials.
     Materials,
 }
@@ -83,7 +102,10 @@ fn main() -> ExitCode {
         Command::Simulate { job, out } => cli::simulate(&job, out.as_deref(), !args.quiet),
         Command::Stiffness { job, q_deg, force_n } => cli::stiffness(job.as_deref(), &q_deg, &force_n),
         Command::Optimize { job, out } => cli::optimize(&job, out.as_deref(), !args.quiet),
-        Command::StiffnessMap { job, box_mm, spacing_mm, best_spin, out } => cli::stiffness_map(job.as_deref(), &box_mm, spacing_mm, best_spin, &out, !args.quiet),
+        Command::StiffnessMap { job, box_mm, spacing_mm, best_spin, out } => {
+            cli::stiffness_map(job.as_deref(), &box_mm, spacing_mm, best_spin, &out, !args.quiet)
+        }
+        Command::ExportExcel { program, job, out, operation } => cli::export_excel(&program, &job, out.as_deref(), operation),
         Command::Materials => cli::materials(),
     };
     match result {
@@ -93,7 +115,11 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             // Reader diagnostics carry their own "error:" label (file:line:col: error: ...).
-            if e.contains(": error:") { eprintln!("{e}") } else { eprintln!("error: {e}") }
+            if e.contains(": error:") {
+                eprintln!("{e}")
+            } else {
+                eprintln!("error: {e}")
+            }
             ExitCode::FAILURE
         }
     }

@@ -3,7 +3,6 @@
 //! [`simulate`] and [`write_outputs`]; nothing here computes physics itself.
 
 use crate::excel_interchange::read_interchange;
-use crate::gcode::{GcodeOptions, read_gcode_file};
 use crate::job::Job;
 use crate::nc::motion_toolpath::{ToolpathContext, motions_to_toolpath};
 use crate::nc::registry::read_program;
@@ -11,7 +10,9 @@ use crate::progress::DelayedProgress;
 use crate::results_output::{RunInfo, write_deviation_csv, write_deviation_workbook, write_summary_csv};
 use robomach::deviation::{DeviationSummary, PointDeviation};
 use robomach::milling_forces::{CuttingConditions, force_history};
-use robomach::quasi_static::{DeviationModel, OperationForces, deviations, deviations_for_joint_series, poses_along_path, summarize};
+use robomach::quasi_static::{
+    DeviationModel, OperationForces, deviations, deviations_for_joint_series, poses_along_path, summarize,
+};
 use robomach::toolpath::{ClPoint, MotionKind, resample};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -38,12 +39,6 @@ pub struct Simulation {
     pub warnings: Vec<String>,
     /// Wall-clock seconds of the model stages (IK + deviations).
     pub model_seconds: f64,
-}
-
-/// Whether a program is read through the motion model (INFORM, Fanuc LS, APT CLDATA) rather
-/// than the G-code toolpath reader.
-fn is_robot_program(path: &Path) -> bool {
-    path.extension().and_then(|e| e.to_str()).is_some_and(|e| ["jbi", "ls", "cl", "cls", "apt", "cldata", "mod", "modx", "prg", "src"].contains(&e.to_ascii_lowercase().as_str()))
 }
 
 /// Whether a program is the Excel interchange (by extension).
@@ -75,19 +70,13 @@ pub fn build_toolpath(job: &Job) -> Result<JobToolpath, RunError> {
             t.operations.push(None);
             continue;
         }
-        let mut vertices = if is_robot_program(&op.program) {
-            // Robot programs and APT: the motion model, converted with the robot and the cell.
-            let program = read_program(&op.program, &job.nc_options).map_err(|e| RunError(e.to_string()))?;
-            t.warnings.extend(program.warnings.iter().map(|w| w.to_string()));
-            let chain = robomach::kinematics::Chain::new(&job.robot);
-            let ctx = ToolpathContext { chain: &chain, tcp: job.cell.tcp_frame(), part_in_base: job.cell.part_in_base() };
-            motions_to_toolpath(&program, &ctx, job.chord_tolerance).map_err(|e| RunError(e.to_string()))?
-        } else {
-            let opts = GcodeOptions { chord_tolerance: job.chord_tolerance, ..GcodeOptions::default() };
-            let program = read_gcode_file(&op.program, &opts).map_err(|e| RunError(e.to_string()))?;
-            t.warnings.extend(program.warnings.iter().map(|w| w.to_string()));
-            program.vertices
-        };
+        // Every program (robot programs, G-code, APT) through the motion model of its dialect,
+        // converted with the robot and the cell.
+        let program = read_program(&op.program, &job.nc_options).map_err(|e| RunError(e.to_string()))?;
+        t.warnings.extend(program.warnings.iter().map(|w| w.to_string()));
+        let chain = robomach::kinematics::Chain::new(&job.robot);
+        let ctx = ToolpathContext { chain: &chain, tcp: job.cell.tcp_frame(), part_in_base: job.cell.part_in_base() };
+        let mut vertices = motions_to_toolpath(&program, &ctx, job.chord_tolerance).map_err(|e| RunError(e.to_string()))?;
         if let Some(f) = op.feed_override {
             for v in vertices.iter_mut().filter(|v| v.kind == MotionKind::Feed) {
                 v.feed = f;
@@ -98,10 +87,20 @@ pub fn build_toolpath(job: &Job) -> Result<JobToolpath, RunError> {
             tool: job.tool.clone(),
             material: job.material.clone(),
             engagement: op.engagement,
-            feed_per_tooth: if nominal_feed > 0.0 { nominal_feed * 60.0 / (op.spindle_rpm * job.tool.teeth as f64) } else { 1e-4 },
+            feed_per_tooth: if nominal_feed > 0.0 {
+                nominal_feed * 60.0 / (op.spindle_rpm * job.tool.teeth as f64)
+            } else {
+                1e-4
+            },
         };
-        conditions.validate().map_err(|e| RunError(format!("{}: operation {} ({}): {e}", job.source.display(), i + 1, op.name)))?;
-        t.operations.push(Some(OperationForces { history: force_history(&conditions, op.samples, op.slices), spindle_rpm: op.spindle_rpm, teeth: job.tool.teeth }));
+        conditions
+            .validate()
+            .map_err(|e| RunError(format!("{}: operation {} ({}): {e}", job.source.display(), i + 1, op.name)))?;
+        t.operations.push(Some(OperationForces {
+            history: force_history(&conditions, op.samples, op.slices),
+            spindle_rpm: op.spindle_rpm,
+            teeth: job.tool.teeth,
+        }));
         t.points.extend(resample(&vertices, job.sample_spacing, i));
     }
     Ok(t)
@@ -114,7 +113,12 @@ pub fn simulate(job: &Job, show_progress: bool) -> Result<Simulation, RunError> 
 }
 
 /// Run the quasi-static Digital-Model on a built toolpath in `cell` (the job's or a re-placed one).
-pub fn simulate_toolpath(job: &Job, cell: &robomach::cell::Cell, toolpath: &JobToolpath, show_progress: bool) -> Result<Simulation, RunError> {
+pub fn simulate_toolpath(
+    job: &Job,
+    cell: &robomach::cell::Cell,
+    toolpath: &JobToolpath,
+    show_progress: bool,
+) -> Result<Simulation, RunError> {
     let model = DeviationModel::new(&job.robot, cell).map_err(|e| RunError(format!("robot model: {e}")))?;
     let t0 = Instant::now();
     let mut warnings = toolpath.warnings.clone();
@@ -146,7 +150,10 @@ pub fn simulate_toolpath(job: &Job, cell: &robomach::cell::Cell, toolpath: &JobT
         ));
     }
     if summary.near_singularity > 0 {
-        warnings.push(format!("{} points near a singularity (wrist, elbow or shoulder thresholds of [path.singularity])", summary.near_singularity));
+        warnings.push(format!(
+            "{} points near a singularity (wrist, elbow or shoulder thresholds of [path.singularity])",
+            summary.near_singularity
+        ));
     }
     Ok(Simulation { points: all, summary, warnings, model_seconds })
 }
@@ -159,7 +166,13 @@ pub fn write_outputs(job: &Job, sim: &Simulation, dir: &Path, stem: &str) -> Res
     let info = RunInfo {
         title: job.title.clone(),
         robot: job.robot.name.clone(),
-        tool: format!("{} (D {} mm, {} teeth, helix {:.1} deg)", job.tool.name, job.tool.diameter * 1e3, job.tool.teeth, job.tool.helix.to_degrees()),
+        tool: format!(
+            "{} (D {} mm, {} teeth, helix {:.1} deg)",
+            job.tool.name,
+            job.tool.diameter * 1e3,
+            job.tool.teeth,
+            job.tool.helix.to_degrees()
+        ),
         material: format!("{} ({})", job.material.id, job.material.origin),
         job_file: Some(job.source.display().to_string()),
         notes,
@@ -202,8 +215,20 @@ pub fn summary_text(job: &Job, sim: &Simulation) -> String {
     ));
     t.push_str("  tool deviation [mm]           X        Y        Z      |d|\n");
     for (name, a) in [("robot base", &s.base), ("part frame", &s.part)] {
-        t.push_str(&format!("  {name:<10} max (peak)  {:8.4} {:8.4} {:8.4} {:8.4}\n", mm(a.max_abs.x), mm(a.max_abs.y), mm(a.max_abs.z), mm(a.max_norm)));
-        t.push_str(&format!("  {name:<10} mean        {:8.4} {:8.4} {:8.4} {:8.4}\n", mm(a.mean_abs.x), mm(a.mean_abs.y), mm(a.mean_abs.z), mm(a.mean_norm)));
+        t.push_str(&format!(
+            "  {name:<10} max (peak)  {:8.4} {:8.4} {:8.4} {:8.4}\n",
+            mm(a.max_abs.x),
+            mm(a.max_abs.y),
+            mm(a.max_abs.z),
+            mm(a.max_norm)
+        ));
+        t.push_str(&format!(
+            "  {name:<10} mean        {:8.4} {:8.4} {:8.4} {:8.4}\n",
+            mm(a.mean_abs.x),
+            mm(a.mean_abs.y),
+            mm(a.mean_abs.z),
+            mm(a.mean_norm)
+        ));
     }
     t.push_str(&format!("  surface location error [mm]: max {:.4}, mean {:.4}\n", mm(s.sle_max_abs), mm(s.sle_mean_abs)));
     t.push_str(&format!("  points above the {:.3} mm tolerance: {}\n", mm(job.tolerance), s.above_tolerance));

@@ -6,8 +6,16 @@
 //! (`T_b_wp`, Eq. 1). Joint targets are converted with the robot model (FK, Eq. 2). Circular
 //! motions are linearized through start, via and end to the chord tolerance. Joint-interpolated
 //! and rapid motions do not cut; linear, circular and spline motions cut at their TCP feed.
+//!
+//! Tool-axis targets (G-code, APT) are in the part frame. G-code work offsets: a target in
+//! another offset than the first motion's (the part frame) is moved by `T_ref^-1 T_k` where the
+//! program defines both offsets (`G10 L2`); offsets the program only names are the part frame
+//! (like user frames above), and a motion between a defined and an undefined offset is an error
+//! (their relation is not in the program). A G-code program starts at the origin of its work
+//! frame with the tool axis +Z (the reader's convention, [`super::gcode_program`]): the toolpath
+//! starts there with a rapid vertex (motion index 0, the first motion's line).
 
-use super::{Feed, FrameId, Interpolation, Motion, NcProgram, Target};
+use super::{DialectKind, Feed, FrameId, Interpolation, Motion, NcProgram, Target};
 use crate::diagnostics::{Diagnostic, Diagnostics};
 use nalgebra::{Matrix3, Rotation3, Unit, UnitQuaternion, Vector3};
 use robomach::kinematics::Chain;
@@ -41,7 +49,37 @@ fn frame_pose(program: &NcProgram, id: &FrameId, ctx: &ToolpathContext<'_>) -> F
     }
 }
 
-fn target_in_part(program: &NcProgram, t: &Target, frame: &FrameId, ctx: &ToolpathContext<'_>) -> PartPose {
+/// The map from a tool-axis target's work offset `frame` into the part frame (the work offset
+/// `reference` of the first motion); `Err` names the offsets whose relation is unknown.
+fn tool_axis_frame(program: &NcProgram, frame: &FrameId, reference: &FrameId) -> Result<Frame, String> {
+    if frame == reference {
+        return Ok(Frame::identity());
+    }
+    let pose = |id: &FrameId| program.frames.iter().find(|f| &f.id == id).map(|f| Frame::from(&f.pose));
+    match (pose(frame), pose(reference)) {
+        (Some(k), Some(r)) => Ok(r.inverse().compose(&k)),
+        (None, None) => Ok(Frame::identity()),
+        (k, _) => Err(format!(
+            "motion in {} after motions in {}: the program defines (G10 L2) only {} of the two, so their relation is unknown; expected both offsets defined in the program or neither",
+            offset_name(frame),
+            offset_name(reference),
+            offset_name(if k.is_some() { frame } else { reference })
+        )),
+    }
+}
+
+fn offset_name(id: &FrameId) -> String {
+    match id {
+        FrameId::Number(n @ 1..=6) => format!("work offset G{}", 53 + n),
+        FrameId::Number(n) => format!("frame {n}"),
+        FrameId::Name(s) => format!("frame {s}"),
+        FrameId::Base => "the machine frame".to_string(),
+    }
+}
+
+/// `tool_frame`: for tool-axis targets, the map from the motion's frame into the part frame
+/// ([`tool_axis_frame`]).
+fn target_in_part(program: &NcProgram, t: &Target, frame: &FrameId, tool_frame: &Frame, ctx: &ToolpathContext<'_>) -> PartPose {
     let to_part = ctx.part_in_base.inverse();
     match t {
         Target::Pose { pose, .. } => {
@@ -55,10 +93,10 @@ fn target_in_part(program: &NcProgram, t: &Target, frame: &FrameId, ctx: &Toolpa
         }
         Target::ToolAxis { position, axis } => {
             // Any frame with z = -axis; the rotation about the axis stays free.
-            let z = -axis.into_inner();
+            let z = -(tool_frame.r * axis.into_inner());
             let helper = if z.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
             let x = (helper - z * z.dot(&helper)).normalize();
-            PartPose { p: *position, r: Matrix3::from_columns(&[x, z.cross(&x), z]), full: false }
+            PartPose { p: tool_frame.transform_point(position), r: Matrix3::from_columns(&[x, z.cross(&x), z]), full: false }
         }
     }
 }
@@ -98,18 +136,38 @@ fn circle_through(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>) -> Optio
 /// An error diagnostic at a motion's statement.
 fn motion_error(program: &NcProgram, m: &Motion, message: &str) -> Diagnostic {
     match program.files.get(m.statement.file) {
-        Some(file) => Diagnostic::at_offset(crate::diagnostics::Severity::Error, &file.name, &file.text, m.statement.start, message),
+        Some(file) => {
+            Diagnostic::at_offset(crate::diagnostics::Severity::Error, &file.name, &file.text, m.statement.start, message)
+        }
         None => Diagnostic::error("<program>", m.statement.line, 0, "", message),
     }
 }
 
 /// Convert the motions of `program` into a toolpath polyline in the part frame.
-pub fn motions_to_toolpath(program: &NcProgram, ctx: &ToolpathContext<'_>, chord_tolerance: f64) -> Result<Vec<PathVertex>, Diagnostics> {
+pub fn motions_to_toolpath(
+    program: &NcProgram,
+    ctx: &ToolpathContext<'_>,
+    chord_tolerance: f64,
+) -> Result<Vec<PathVertex>, Diagnostics> {
     let mut out = Vec::with_capacity(program.motions.len() + 1);
     let mut errors = Vec::new();
     let mut previous: Option<PartPose> = None;
+    let reference = program.motions.first().map_or(FrameId::Base, |m| m.frame.clone());
+    if let (DialectKind::Gcode, Some(first)) = (program.dialect, program.motions.first()) {
+        let origin = Target::ToolAxis { position: Vector3::zeros(), axis: Vector3::z_axis() };
+        let start = target_in_part(program, &origin, &reference, &Frame::identity(), ctx);
+        out.push(vertex(&start, 0.0, MotionKind::Rapid, 0, first.statement.line));
+        previous = Some(start);
+    }
     for (i, m) in program.motions.iter().enumerate() {
-        let end = target_in_part(program, &m.target, &m.frame, ctx);
+        let tool_frame = match (&m.target, tool_axis_frame(program, &m.frame, &reference)) {
+            (Target::ToolAxis { .. }, Err(e)) => {
+                errors.push(motion_error(program, m, &e));
+                continue;
+            }
+            (_, f) => f.unwrap_or_else(|_| Frame::identity()),
+        };
+        let end = target_in_part(program, &m.target, &m.frame, &tool_frame, ctx);
         let line = m.statement.line;
         let Some(start) = previous else {
             out.push(vertex(&end, 0.0, MotionKind::Rapid, i, line));
@@ -118,9 +176,13 @@ pub fn motions_to_toolpath(program: &NcProgram, ctx: &ToolpathContext<'_>, chord
         };
         match &m.interpolation {
             Interpolation::Circular { via } => {
-                let mid = target_in_part(program, via, &m.frame, ctx);
+                let mid = target_in_part(program, via, &m.frame, &tool_frame, ctx);
                 let Some((centre, radius, normal)) = circle_through(&start.p, &mid.p, &end.p) else {
-                    errors.push(motion_error(program, m, "circular motion through three collinear points: expected a via point off the line from start to end"));
+                    errors.push(motion_error(
+                        program,
+                        m,
+                        "circular motion through three collinear points: expected a via point off the line from start to end",
+                    ));
                     continue;
                 };
                 let angle_to = |p: &Vector3<f64>| {
@@ -145,13 +207,19 @@ pub fn motions_to_toolpath(program: &NcProgram, ctx: &ToolpathContext<'_>, chord
                         let r = qa.slerp(&qb, t).to_rotation_matrix().into_inner();
                         PartPose { p, r, full: start.full && end.full }
                     };
-                    out.push(vertex(&pose, feed.unwrap_or(0.0), if feed.is_some() { MotionKind::Feed } else { MotionKind::Rapid }, i, line));
+                    out.push(vertex(
+                        &pose,
+                        feed.unwrap_or(0.0),
+                        if feed.is_some() { MotionKind::Feed } else { MotionKind::Rapid },
+                        i,
+                        line,
+                    ));
                 }
             }
             Interpolation::Helical { centre, axis, sweep } => {
                 // The centre and axis are in the motion's frame, mapped like its targets.
                 let to = match &m.target {
-                    Target::ToolAxis { .. } => Frame::identity(),
+                    Target::ToolAxis { .. } => tool_frame,
                     _ => ctx.part_in_base.inverse().compose(&frame_pose(program, &m.frame, ctx)),
                 };
                 let (c, a) = (to.transform_point(centre), to.r * axis.into_inner());
@@ -163,7 +231,11 @@ pub fn motions_to_toolpath(program: &NcProgram, ctx: &ToolpathContext<'_>, chord
                 let (rs, re) = (us.norm(), ue.norm());
                 let (hs, he) = ((start.p - c).dot(&a), (end.p - c).dot(&a));
                 if !(rs > 1e-12 && re > 1e-12 && sweep.is_finite()) {
-                    errors.push(motion_error(program, m, "helical motion starting or ending on its axis: expected a non-zero radius"));
+                    errors.push(motion_error(
+                        program,
+                        m,
+                        "helical motion starting or ending on its axis: expected a non-zero radius",
+                    ));
                     continue;
                 }
                 let length = (0.5 * (rs + re) * sweep).hypot(he - hs);
@@ -189,7 +261,13 @@ pub fn motions_to_toolpath(program: &NcProgram, ctx: &ToolpathContext<'_>, chord
             }
             _ => {
                 let feed = cutting_feed(m, (end.p - start.p).norm());
-                out.push(vertex(&end, feed.unwrap_or(0.0), if feed.is_some() { MotionKind::Feed } else { MotionKind::Rapid }, i, line));
+                out.push(vertex(
+                    &end,
+                    feed.unwrap_or(0.0),
+                    if feed.is_some() { MotionKind::Feed } else { MotionKind::Rapid },
+                    i,
+                    line,
+                ));
             }
         }
         previous = Some(end);
@@ -218,7 +296,13 @@ mod tests {
     }
 
     fn program(motions: Vec<Motion>, frames: Vec<FrameDefinition>) -> NcProgram {
-        NcProgram { dialect: DialectKind::Inform, files: vec![SourceFile { name: "p".into(), path: None, text: "x".into() }], motions, frames, warnings: vec![] }
+        NcProgram {
+            dialect: DialectKind::Inform,
+            files: vec![SourceFile { name: "p".into(), path: None, text: "x".into() }],
+            motions,
+            frames,
+            warnings: vec![],
+        }
     }
 
     #[test]
@@ -226,7 +310,10 @@ mod tests {
         let robot = Robot::gp225();
         let chain = Chain::new(&robot);
         let tcp = Frame { r: Matrix3::identity(), p: Vector3::new(0.0, 0.0, 0.3) };
-        let part = Frame::from(&Isometry3::from_parts(Translation3::new(2.0, 0.1, 0.7), UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3)));
+        let part = Frame::from(&Isometry3::from_parts(
+            Translation3::new(2.0, 0.1, 0.7),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3),
+        ));
         let ctx = ToolpathContext { chain: &chain, tcp, part_in_base: part };
         let q = Joints::from_fn(|i, _| [0.1f64, 0.5, 0.0, 0.2, -1.0, 0.3][i]);
         let tool_base = chain.tool_pose(&q, &tcp);
@@ -235,8 +322,18 @@ mod tests {
         let p = program(
             vec![
                 motion(Interpolation::Joint, Target::Joints(q), FrameId::Base, Feed::JointFraction(0.2)),
-                motion(Interpolation::Linear, Target::Pose { pose: local, configuration: None }, FrameId::Number(1), Feed::Tcp(0.02)),
-                motion(Interpolation::Linear, Target::Pose { pose: local, configuration: None }, FrameId::Number(2), Feed::Tcp(0.02)),
+                motion(
+                    Interpolation::Linear,
+                    Target::Pose { pose: local, configuration: None },
+                    FrameId::Number(1),
+                    Feed::Tcp(0.02),
+                ),
+                motion(
+                    Interpolation::Linear,
+                    Target::Pose { pose: local, configuration: None },
+                    FrameId::Number(2),
+                    Feed::Tcp(0.02),
+                ),
             ],
             vec![FrameDefinition { id: FrameId::Number(1), pose: uf, span: span(1) }],
         );
@@ -336,5 +433,46 @@ mod tests {
         assert!(second.iter().all(|x| x.position.y <= 1e-15 && (x.position.z + 0.002).abs() < 1e-15));
         // Inverse time 2/s over a half circle of radius r.
         assert!((second[0].feed - 2.0 * r * std::f64::consts::PI).abs() < 1e-12);
+    }
+
+    fn gcode(text: &str) -> NcProgram {
+        use crate::nc::NcDialect;
+        let files = vec![SourceFile { name: "p.nc".into(), path: None, text: text.into() }];
+        crate::nc::gcode_program::Gcode.parse(files, &crate::nc::NcOptions::default()).unwrap()
+    }
+
+    #[test]
+    fn gcode_starts_at_the_work_origin_and_maps_work_offsets() {
+        let robot = Robot::gp225();
+        let chain = Chain::new(&robot);
+        let ctx = ToolpathContext { chain: &chain, tcp: Frame::identity(), part_in_base: Frame::identity() };
+        // G54 and G55 both defined: a G55 target is moved by G55 - G54 into the G54 (part) frame.
+        let p = gcode(
+            "G21 G90 G94\nG10 L2 P1 X100 Y0 Z0\nG10 L2 P2 X130 Y-20 Z5\nG54 G0 X10 Y10 Z5\nG55 G1 X1 Y2 Z3 F600\nG2 X3 Y4 I2 J0\n",
+        );
+        let v = motions_to_toolpath(&p, &ctx, 1e-5).unwrap();
+        assert_eq!(
+            (v[0].position, v[0].motion, v[0].line, v[0].kind),
+            (Vector3::zeros(), 0, 4, MotionKind::Rapid),
+            "start at the origin"
+        );
+        assert!((v[0].tool_axis.into_inner() - Vector3::z()).norm() < 1e-15);
+        assert!((v[1].position - Vector3::new(0.010, 0.010, 0.005)).norm() < 1e-15);
+        let shift = Vector3::new(0.030, -0.020, 0.005);
+        assert!((v[2].position - (Vector3::new(0.001, 0.002, 0.003) + shift)).norm() < 1e-15);
+        assert!((v[2].feed - 0.01).abs() < 1e-15 && v[2].kind == MotionKind::Feed);
+        // The arc (centre X3 Y2 in G55, radius 2) is on its circle after the shift too.
+        let centre = Vector3::new(0.003, 0.002, 0.003) + shift;
+        let arc: Vec<_> = v.iter().filter(|x| x.motion == 2).collect();
+        assert!(arc.len() > 5);
+        assert!(arc.iter().all(|x| ((x.position - centre).xy().norm() - 0.002).abs() < 1e-12));
+        assert!((arc.last().unwrap().position - (Vector3::new(0.003, 0.004, 0.003) + shift)).norm() < 1e-15);
+        // Offsets only named are the part frame; one defined and one not is an error at the motion.
+        let p = gcode("G21 G90\nG54 G0 X10\nG55 G0 X20\n");
+        let v = motions_to_toolpath(&p, &ctx, 1e-5).unwrap();
+        assert!((v[2].position - Vector3::new(0.020, 0.0, 0.0)).norm() < 1e-15);
+        let p = gcode("G21 G90\nG10 L2 P2 X5 Y0 Z0\nG54 G0 X10\nG55 G0 X20\n");
+        let e = motions_to_toolpath(&p, &ctx, 1e-5).unwrap_err().to_string();
+        assert!(e.contains("p.nc:4:") && e.contains("work offset G55") && e.contains("G54"), "{e}");
     }
 }

@@ -1,0 +1,14 @@
+#![no_main]
+//! Fuzz the FanucLs reader and writer: no panic or hang, rewrite without edits is the input, a feed
+//! edit re-parses to the edited feed and nothing else changed.
+
+use libfuzzer_sys::fuzz_target;
+use robomach_fuzz::{check_feed_edit, one_file, pick};
+use robomach_postproc::nc::fanuc_ls::{self, FanucLs};
+use robomach_postproc::nc::NcOptions;
+
+fuzz_target!(|data: &[u8]| {
+    fanuc_ls::fuzz_parse(data);
+    let options = NcOptions::default();
+    check_feed_edit(&FanucLs, one_file("fuzz.LS", data), &options, pick(data));
+});
