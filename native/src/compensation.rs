@@ -91,24 +91,10 @@ mod tests {
     #[test]
     fn compensated_path_lands_on_the_nominal_path() {
         let robot = Robot::gp225();
-        let cell = Cell {
-            table: RotaryTable::level_at(1.9, 0.0, 0.65),
-            placement: Placement::default(),
-            tcp: tcp_along_flange_z(0.3),
-            tool_spin: 0.0,
-        };
+        let cell = Cell { table: RotaryTable::level_at(1.9, 0.0, 0.65), placement: Placement::default(), tcp: tcp_along_flange_z(0.3), tool_spin: 0.0 };
         let model = DeviationModel::new(&robot, &cell).unwrap();
-        let v = |x: f64, y: f64, kind: MotionKind| PathVertex {
-            position: Vector3::new(x, y, 0.0),
-            tool_axis: Vector3::z_axis(),
-            tool_x: None,
-            feed: 0.033,
-            kind,
-            motion: 0,
-            line: 1,
-        };
-        let points =
-            resample(&[v(0.0, -0.1, MotionKind::Rapid), v(0.0, 0.1, MotionKind::Feed), v(-0.1, 0.1, MotionKind::Feed)], 0.005, 0);
+        let v = |x: f64, y: f64, kind: MotionKind| PathVertex { position: Vector3::new(x, y, 0.0), tool_axis: Vector3::z_axis(), tool_x: None, feed: 0.033, kind, motion: 0, line: 1 };
+        let points = resample(&[v(0.0, -0.1, MotionKind::Rapid), v(0.0, 0.1, MotionKind::Feed), v(-0.1, 0.1, MotionKind::Feed)], 0.005, 0);
         let cond = CuttingConditions {
             tool: Tool::r390_016(),
             material: Material::preset("al7075-t6").unwrap(),
@@ -116,10 +102,7 @@ mod tests {
             feed_per_tooth: 0.09e-3,
         };
         let ops = vec![Some(OperationForces { history: force_history(&cond, 16, 4), spindle_rpm: 11000.0, teeth: 2 })];
-        let settings = PathSettings {
-            home: Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians()),
-            ..Default::default()
-        };
+        let settings = PathSettings { home: Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians()), ..Default::default() };
         let c = compensate(&model, &points, &settings, &ops, 1e-9, 30);
         assert!(c.converged, "{} iterations", c.iterations);
         assert!(c.iterations < 30);

@@ -96,13 +96,7 @@ fn max_scale(a: &Vector3<f64>, b: &Vector3<f64>, tol: f64) -> Option<f64> {
 /// Largest TCP speed [m/s] along `direction` (base frame, unit) that keeps every joint within
 /// `fraction` of its maximum speed at `q` (`qdot = J_v^+ v`; infinite at a singular pose is
 /// avoided by the pseudo-inverse through the full 6x6 Jacobian with zero angular velocity).
-fn joint_speed_limit(
-    model: &DeviationModel,
-    q: &crate::robot::Joints,
-    direction: &Vector3<f64>,
-    max_speed: &[f64; 6],
-    fraction: f64,
-) -> f64 {
+fn joint_speed_limit(model: &DeviationModel, q: &crate::robot::Joints, direction: &Vector3<f64>, max_speed: &[f64; 6], fraction: f64) -> f64 {
     let mut jac = Matrix6::zeros();
     model.ik().chain().tool_jacobian(q, model.tcp(), &mut jac);
     let twist = nalgebra::Vector6::new(direction.x, direction.y, direction.z, 0.0, 0.0, 0.0);
@@ -118,11 +112,7 @@ fn acceleration_scan(points: &[ClPoint], feed: &mut [f64], limited: &mut [FeedLi
     if !(accel.is_finite() && accel > 0.0) {
         return;
     }
-    let linked = |i: usize| {
-        points[i].kind == MotionKind::Feed
-            && points[i - 1].kind == MotionKind::Feed
-            && points[i].operation == points[i - 1].operation
-    };
+    let linked = |i: usize| points[i].kind == MotionKind::Feed && points[i - 1].kind == MotionKind::Feed && points[i].operation == points[i - 1].operation;
     for i in 1..points.len() {
         if linked(i) {
             let ds = (points[i].position - points[i - 1].position).norm();
@@ -163,16 +153,13 @@ pub fn linear_schedule(
         .par_iter()
         .zip(poses.par_iter())
         .map(|(p, pose)| {
-            let (Some(rc), Some(Some(op)), true) =
-                (model.cutting_frame(p, ops), ops.get(p.operation), pose.status.has_deviation())
-            else {
+            let (Some(rc), Some(Some(op)), true) = (model.cutting_frame(p, ops), ops.get(p.operation), pose.status.has_deviation()) else {
                 return (p.feed, FeedLimit::Unchanged);
             };
             let h = &op.history;
             let c = model.translational_compliance(&pose.q);
             let target = tolerance * (1.0 - SCHEDULE_MARGIN);
-            let scale =
-                |edge: Vector3<f64>, per_feed: Vector3<f64>| max_scale(&(c * (rc * edge)), &(c * (rc * per_feed)), target);
+            let scale = |edge: Vector3<f64>, per_feed: Vector3<f64>| max_scale(&(c * (rc * edge)), &(c * (rc * per_feed)), target);
             let allowed = match metric {
                 ToleranceMetric::PeriodMean => scale(h.mean_at_feed(0.0), h.mean_at_feed(1.0) - h.mean_at_feed(0.0)),
                 ToleranceMetric::PeriodPeak => {
@@ -220,8 +207,7 @@ pub fn kmeans_1d(values: &[f64], k: usize) -> Vec<usize> {
     let k = k.max(1).min(values.len().max(1));
     let mut sorted: Vec<f64> = values.to_vec();
     sorted.sort_by(f64::total_cmp);
-    let mut centres: Vec<f64> =
-        (0..k).map(|i| sorted.get(((2 * i + 1) * sorted.len()) / (2 * k)).copied().unwrap_or(0.0)).collect();
+    let mut centres: Vec<f64> = (0..k).map(|i| sorted.get(((2 * i + 1) * sorted.len()) / (2 * k)).copied().unwrap_or(0.0)).collect();
     let mut class = vec![0usize; values.len()];
     for _ in 0..100 {
         let mut changed = false;
@@ -260,8 +246,7 @@ pub fn published_schedule(
     let mut feed: Vec<f64> = points.iter().map(|p| p.feed).collect();
     let mut limited_by = vec![FeedLimit::Unchanged; n];
     let cutting: Vec<bool> = deviations.iter().map(|d| d.cutting && d.status.has_deviation()).collect();
-    let magnitude: Vec<f64> =
-        deviations.iter().map(|d| if d.status.has_deviation() { d.magnitude(settings.metric) } else { 0.0 }).collect();
+    let magnitude: Vec<f64> = deviations.iter().map(|d| if d.status.has_deviation() { d.magnitude(settings.metric) } else { 0.0 }).collect();
     let idx: Vec<usize> = (0..n).filter(|&i| cutting[i]).collect();
     let classes = kmeans_1d(&idx.iter().map(|&i| magnitude[i]).collect::<Vec<_>>(), settings.classes);
     let mut class_of = vec![usize::MAX; n];
@@ -289,11 +274,7 @@ pub fn published_schedule(
             let f_applied = run.clone().map(|i| f_y(&deviations[i])).fold(0.0, f64::max);
             let k_y = run
                 .clone()
-                .map(|i| {
-                    static_stiffness(model.ik().chain(), &deviations[i].q, model.tcp(), model.joint_stiffness(), &EQ15_FORCE)
-                        .axis_stiffness
-                        .y
-                })
+                .map(|i| static_stiffness(model.ik().chain(), &deviations[i].q, model.tcp(), model.joint_stiffness(), &EQ15_FORCE).axis_stiffness.y)
                 .fold(f64::INFINITY, f64::min);
             let f_desired = settings.upper * k_y;
             if f_applied > 0.0 {
@@ -368,12 +349,7 @@ mod tests {
     /// D16 in Al 7075, a_p 10, a_e 1, climb, 11000 rpm, 1980 mm/min.
     fn setup() -> (Robot, DeviationModel, Vec<ClPoint>, Vec<PathPose>, Vec<Option<OperationForces>>) {
         let robot = Robot::gp225();
-        let cell = Cell {
-            table: RotaryTable::level_at(1.9, 0.0, 0.65),
-            placement: Placement::default(),
-            tcp: tcp_along_flange_z(0.3),
-            tool_spin: 0.0,
-        };
+        let cell = Cell { table: RotaryTable::level_at(1.9, 0.0, 0.65), placement: Placement::default(), tcp: tcp_along_flange_z(0.3), tool_spin: 0.0 };
         let model = DeviationModel::new(&robot, &cell).unwrap();
         let v = |x: f64, y: f64, kind: MotionKind, motion: usize| PathVertex {
             position: Vector3::new(x, y, 0.0),
@@ -412,10 +388,7 @@ mod tests {
         let (robot, model, points, poses, ops) = setup();
         let before = deviations(&model, &points, &poses, &ops, &|_, _| {});
         let tol = 0.25e-3;
-        assert!(
-            before.iter().any(|d| d.cutting && d.deviation_base.mean.norm() > tol),
-            "the nominal feed violates the tolerance somewhere"
-        );
+        assert!(before.iter().any(|d| d.cutting && d.deviation_base.mean.norm() > tol), "the nominal feed violates the tolerance somewhere");
         let s = linear_schedule(&model, &points, &poses, &ops, tol, ToleranceMetric::PeriodMean, &limits(), &max_speeds(&robot));
         let after = deviations(&model, &with_feeds(&points, &s), &poses, &ops, &|_, _| {});
         let fz_hi = limits().feed_per_tooth[1] * 11000.0 * 2.0 / 60.0;
@@ -430,20 +403,12 @@ mod tests {
         for i in 1..points.len() {
             if points[i].kind == MotionKind::Feed && points[i - 1].kind == MotionKind::Feed {
                 let ds = (points[i].position - points[i - 1].position).norm();
-                assert!(
-                    (s.feed[i].powi(2) - s.feed[i - 1].powi(2)).abs()
-                        <= 2.0 * limits().tcp_acceleration * ds * (1.0 + 1e-9) + 1e-15
-                );
+                assert!((s.feed[i].powi(2) - s.feed[i - 1].powi(2)).abs() <= 2.0 * limits().tcp_acceleration * ds * (1.0 + 1e-9) + 1e-15);
             }
         }
         // the tolerance binds somewhere and the process is not slower than needed: where the
         // tolerance is the limit, the deviation sits on it
-        let bound: Vec<f64> = after
-            .iter()
-            .zip(&s.limited_by)
-            .filter(|(_, l)| **l == FeedLimit::Tolerance)
-            .map(|(d, _)| d.deviation_base.mean.norm())
-            .collect();
+        let bound: Vec<f64> = after.iter().zip(&s.limited_by).filter(|(_, l)| **l == FeedLimit::Tolerance).map(|(d, _)| d.deviation_base.mean.norm()).collect();
         assert!(!bound.is_empty());
         assert!(bound.iter().all(|d| (d - tol).abs() < 2e-3 * tol));
     }
@@ -474,11 +439,9 @@ mod tests {
         let before = deviations(&model, &points, &poses, &ops, &|_, _| {});
         let mags: Vec<f64> = before.iter().filter(|d| d.cutting).map(|d| d.deviation_base.mean.norm()).collect();
         let (lo, hi) = (mags.iter().cloned().fold(f64::INFINITY, f64::min), mags.iter().cloned().fold(0.0, f64::max));
-        let above =
-            |v: &[PointDeviation], upper: f64| v.iter().filter(|d| d.cutting && d.deviation_base.mean.norm() > upper).count();
+        let above = |v: &[PointDeviation], upper: f64| v.iter().filter(|d| d.cutting && d.deviation_base.mean.norm() > upper).count();
         // Lowering: an upper tolerance inside the deviation range, no lower limit.
-        let lowering =
-            PublishedSettings { upper: lo + 0.7 * (hi - lo), lower: 0.0, classes: 4, metric: ToleranceMetric::PeriodMean };
+        let lowering = PublishedSettings { upper: lo + 0.7 * (hi - lo), lower: 0.0, classes: 4, metric: ToleranceMetric::PeriodMean };
         let s = published_schedule(&model, &points, &before, &ops, &lowering, &limits());
         let mut lowered = 0;
         for ((d, f), p) in before.iter().zip(&s.feed).zip(&points) {
@@ -489,18 +452,11 @@ mod tests {
         }
         assert!(lowered > 0);
         let after = deviations(&model, &with_feeds(&points, &s), &poses, &ops, &|_, _| {});
-        assert!(
-            above(&after, lowering.upper) < above(&before, lowering.upper),
-            "{} -> {}",
-            above(&before, lowering.upper),
-            above(&after, lowering.upper)
-        );
+        assert!(above(&after, lowering.upper) < above(&before, lowering.upper), "{} -> {}", above(&before, lowering.upper), above(&after, lowering.upper));
         // Raising: clusters whose largest deviation is below the lower limit get +50 % of the feed.
-        let raising =
-            PublishedSettings { upper: 2.0 * hi, lower: lo + 0.35 * (hi - lo), classes: 4, metric: ToleranceMetric::PeriodMean };
+        let raising = PublishedSettings { upper: 2.0 * hi, lower: lo + 0.35 * (hi - lo), classes: 4, metric: ToleranceMetric::PeriodMean };
         let s = published_schedule(&model, &points, &before, &ops, &raising, &limits());
-        let raised: Vec<(f64, f64)> =
-            s.feed.iter().zip(&points).filter(|(f, p)| **f > p.feed).map(|(f, p)| (*f, p.feed)).collect();
+        let raised: Vec<(f64, f64)> = s.feed.iter().zip(&points).filter(|(f, p)| **f > p.feed).map(|(f, p)| (*f, p.feed)).collect();
         assert!(!raised.is_empty());
         assert!(raised.iter().all(|(f, p)| (f / p - 1.5).abs() < 1e-12));
     }

@@ -33,10 +33,7 @@ use std::f64::consts::{PI, TAU};
 /// Outward contour normals (part frame, xy) of the cutting points: the machined wall is on the
 /// -y side of the cutting frame for down (climb) milling and on +y for up milling; the wall's
 /// outward normal points from the wall toward the tool.
-fn contour_normals<'a>(
-    points: &'a [ClPoint],
-    mode: &'a dyn Fn(usize) -> Option<MillingMode>,
-) -> impl Iterator<Item = Vector3<f64>> + 'a {
+fn contour_normals<'a>(points: &'a [ClPoint], mode: &'a dyn Fn(usize) -> Option<MillingMode>) -> impl Iterator<Item = Vector3<f64>> + 'a {
     points.iter().filter(|p| p.kind == MotionKind::Feed && p.feed_direction.norm_squared() > 0.5).filter_map(move |p| {
         let m = mode(p.operation)?;
         let y = p.tool_axis.into_inner().cross(&p.feed_direction);
@@ -146,22 +143,10 @@ pub fn evaluate(problem: &PlacementProblem<'_>, candidate: &Candidate) -> Result
     let bad = poses.iter().position(|p| p.status != PointStatus::Ok);
     if let Some(i) = bad {
         let reason = format!("point {i}: {}", poses[i].status.as_str());
-        return Ok(Evaluation {
-            candidate: *candidate,
-            feasible: false,
-            reason: Some(reason),
-            max: f64::INFINITY,
-            mean: f64::INFINITY,
-        });
+        return Ok(Evaluation { candidate: *candidate, feasible: false, reason: Some(reason), max: f64::INFINITY, mean: f64::INFINITY });
     }
     if poses.windows(2).any(|w| w[0].configuration != w[1].configuration) {
-        return Ok(Evaluation {
-            candidate: *candidate,
-            feasible: false,
-            reason: Some("IK branch change".into()),
-            max: f64::INFINITY,
-            mean: f64::INFINITY,
-        });
+        return Ok(Evaluation { candidate: *candidate, feasible: false, reason: Some("IK branch change".into()), max: f64::INFINITY, mean: f64::INFINITY });
     }
     let d = deviations(&model, problem.points, &poses, problem.operations, &|_, _| {});
     let (mut max, mut sum, mut n) = (0.0f64, 0.0, 0usize);
@@ -189,18 +174,12 @@ pub fn published_placement(
     };
     let rotation = orientation_rule(problem.points, mode, yaw).unwrap_or(0.0);
     let map = MapModel::new(problem.robot, problem.cell)?;
-    let settings = MapSettings {
-        force: crate::joint_compliance::EQ15_FORCE,
-        limit_margin: problem.path.limit_margin,
-        home: problem.path.home,
-    };
+    let settings = MapSettings { force: crate::joint_compliance::EQ15_FORCE, limit_margin: problem.path.limit_margin, home: problem.path.home };
     let mut best: Option<(f64, Candidate)> = None;
     let steps = steps.max(1);
     for i in 0..steps {
         for j in 0..steps {
-            let t = |k: usize, r: [f64; 2]| {
-                if steps == 1 { 0.5 * (r[0] + r[1]) } else { r[0] + (r[1] - r[0]) * k as f64 / (steps - 1) as f64 }
-            };
+            let t = |k: usize, r: [f64; 2]| if steps == 1 { 0.5 * (r[0] + r[1]) } else { r[0] + (r[1] - r[0]) * k as f64 / (steps - 1) as f64 };
             let placement = Placement { x: t(i, bounds.x), y: t(j, bounds.y), rotation, ..problem.cell.placement };
             // Footprint stiffness: Eq. 15 at the toolpath points (tool down), every k-th point.
             let frame = placement.frame();
@@ -251,9 +230,7 @@ pub fn optimize_placement(
     let stride = (problem.points.len() / 400).max(1);
     let sub: Vec<ClPoint> = problem.points.iter().step_by(stride).copied().collect();
     let coarse_problem = PlacementProblem { points: &sub, ..*problem };
-    let lin = |r: [f64; 2], n: usize, k: usize| {
-        if n <= 1 { 0.5 * (r[0] + r[1]) } else { r[0] + (r[1] - r[0]) * k as f64 / (n - 1) as f64 }
-    };
+    let lin = |r: [f64; 2], n: usize, k: usize| if n <= 1 { 0.5 * (r[0] + r[1]) } else { r[0] + (r[1] - r[0]) * k as f64 / (n - 1) as f64 };
     let mut grid = Vec::new();
     for i in 0..coarse[0].max(1) {
         for j in 0..coarse[1].max(1) {
@@ -287,12 +264,7 @@ pub fn optimize_placement(
     let mut starts: Vec<Candidate> = scored.iter().filter(|s| s.0.is_finite()).take(3).map(|s| s.1).collect();
     starts.extend_from_slice(start);
     // Local compass search on the full toolpath from each start.
-    let span = [
-        bounds.x[1] - bounds.x[0],
-        bounds.y[1] - bounds.y[0],
-        bounds.rotation[1] - bounds.rotation[0],
-        bounds.spin[1] - bounds.spin[0],
-    ];
+    let span = [bounds.x[1] - bounds.x[0], bounds.y[1] - bounds.y[0], bounds.rotation[1] - bounds.rotation[0], bounds.spin[1] - bounds.spin[0]];
     let clamp = |c: &Candidate| Candidate {
         placement: Placement {
             x: c.placement.x.clamp(bounds.x[0], bounds.x[1]),
@@ -390,12 +362,7 @@ mod tests {
         let r30 = orientation_rule(&[pt(Vector3::x())], &climb, 30f64.to_radians()).unwrap();
         assert!((r30.to_degrees() - 60.0).abs() < 1e-9);
         // A full circle: uniform normals, mean 180 -> no rotation.
-        let pts: Vec<ClPoint> = (0..360)
-            .map(|i| {
-                let t = (i as f64 + 0.5).to_radians();
-                pt(Vector3::new(-t.sin(), t.cos(), 0.0))
-            })
-            .collect();
+        let pts: Vec<ClPoint> = (0..360).map(|i| { let t = (i as f64 + 0.5).to_radians(); pt(Vector3::new(-t.sin(), t.cos(), 0.0)) }).collect();
         let r = orientation_rule(&pts, &climb, 0.0).unwrap();
         assert!(r.abs() < 1e-9, "{r}");
         assert!(orientation_rule(&[], &climb, 0.0).is_none());
@@ -408,27 +375,10 @@ mod tests {
         use crate::robot::Joints;
         use crate::toolpath::{PathVertex, resample};
         let robot = Robot::gp225();
-        let cell = Cell {
-            table: RotaryTable::level_at(1.9, 0.0, 0.65),
-            placement: Placement::default(),
-            tcp: tcp_along_flange_z(0.3),
-            tool_spin: 0.0,
-        };
-        let v = |x: f64, y: f64, kind: MotionKind| PathVertex {
-            position: Vector3::new(x, y, 0.0),
-            tool_axis: Vector3::z_axis(),
-            tool_x: None,
-            feed: 0.033,
-            kind,
-            motion: 0,
-            line: 1,
-        };
+        let cell = Cell { table: RotaryTable::level_at(1.9, 0.0, 0.65), placement: Placement::default(), tcp: tcp_along_flange_z(0.3), tool_spin: 0.0 };
+        let v = |x: f64, y: f64, kind: MotionKind| PathVertex { position: Vector3::new(x, y, 0.0), tool_axis: Vector3::z_axis(), tool_x: None, feed: 0.033, kind, motion: 0, line: 1 };
         // An L-shaped finishing contour: 120 mm along y, 80 mm along -x.
-        let points = resample(
-            &[v(0.0, -0.06, MotionKind::Rapid), v(0.0, 0.06, MotionKind::Feed), v(-0.08, 0.06, MotionKind::Feed)],
-            0.004,
-            0,
-        );
+        let points = resample(&[v(0.0, -0.06, MotionKind::Rapid), v(0.0, 0.06, MotionKind::Feed), v(-0.08, 0.06, MotionKind::Feed)], 0.004, 0);
         let cond = CuttingConditions {
             tool: Tool::r390_016(),
             material: Material::preset("al7075-t6").unwrap(),
@@ -436,25 +386,13 @@ mod tests {
             feed_per_tooth: 0.09e-3,
         };
         let ops = vec![Some(OperationForces { history: force_history(&cond, 16, 4), spindle_rpm: 11000.0, teeth: 2 })];
-        let path = PathSettings {
-            home: Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians()),
-            ..Default::default()
-        };
-        let problem = PlacementProblem {
-            robot: &robot,
-            cell: &cell,
-            points: &points,
-            operations: &ops,
-            path: &path,
-            metric: crate::deviation::ToleranceMetric::PeriodMean,
-        };
+        let path = PathSettings { home: Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians()), ..Default::default() };
+        let problem = PlacementProblem { robot: &robot, cell: &cell, points: &points, operations: &ops, path: &path, metric: crate::deviation::ToleranceMetric::PeriodMean };
         let bounds = PlacementBounds { x: [-0.3, 0.3], y: [-0.3, 0.3], rotation: [-PI, PI], spin: [-0.5, 0.5] };
         let climb = |_: usize| Some(MillingMode::Down);
         let published = published_placement(&problem, &bounds, 3, &climb).unwrap().expect("a feasible published placement");
         assert!(published.feasible);
-        let ours = optimize_placement(&problem, &bounds, Objective::Max, [3, 3, 4, 2], &[published.candidate], &|_, _| {})
-            .unwrap()
-            .unwrap();
+        let ours = optimize_placement(&problem, &bounds, Objective::Max, [3, 3, 4, 2], &[published.candidate], &|_, _| {}).unwrap().unwrap();
         assert!(ours.feasible);
         assert!(ours.max <= published.max, "ours {} vs published {}", ours.max, published.max);
         // The objective is the model itself: re-evaluating the optimum gives the same value.

@@ -120,14 +120,7 @@ impl MapModel {
     /// Build for a robot in a cell (the table frame and TCP come from the cell).
     pub fn new(robot: &Robot, cell: &Cell) -> Result<Self, RobotError> {
         let tcp = cell.tcp_frame();
-        Ok(MapModel {
-            ik: IkSolver::new(robot)?,
-            stiffness: robot.stiffness(),
-            tcp,
-            tcp_inverse: tcp.inverse(),
-            table: cell.table.frame(),
-            spin: cell.tool_spin,
-        })
+        Ok(MapModel { ik: IkSolver::new(robot)?, stiffness: robot.stiffness(), tcp, tcp_inverse: tcp.inverse(), table: cell.table.frame(), spin: cell.tool_spin })
     }
 
     /// Tool frame pointing down (tool z = -base z) at `p_base`, rotated by `spin` about the axis
@@ -141,20 +134,11 @@ impl MapModel {
     }
 
     /// Eq. 15 at one tool position (base frame) and spin; `ik` is scratch.
-    fn analyse(
-        &self,
-        p_base: &Vector3<f64>,
-        spin: f64,
-        settings: &MapSettings,
-        ik: &mut IkSolutions,
-    ) -> (MapStatus, Joints, Vector3<f64>) {
+    fn analyse(&self, p_base: &Vector3<f64>, spin: f64, settings: &MapSettings, ik: &mut IkSolutions) -> (MapStatus, Joints, Vector3<f64>) {
         let nan3 = Vector3::repeat(f64::NAN);
         let flange = Self::tool_down(p_base, spin).compose(&self.tcp_inverse);
         self.ik.solve(&flange, settings.limit_margin, ik);
-        let best = ik
-            .as_slice()
-            .iter()
-            .min_by(|a, b| (a.q - settings.home).norm_squared().total_cmp(&(b.q - settings.home).norm_squared()));
+        let best = ik.as_slice().iter().min_by(|a, b| (a.q - settings.home).norm_squared().total_cmp(&(b.q - settings.home).norm_squared()));
         let Some(sol) = best else {
             let status = if ik.outside_limits > 0 { MapStatus::OutOfLimits } else { MapStatus::Unreachable };
             return (status, Joints::repeat(f64::NAN), nan3);
@@ -169,12 +153,7 @@ impl MapModel {
 
 /// The plain Eq. 15 map over `grid` (tool spin from the cell). `progress(done, total)` is called
 /// after each chunk from worker threads.
-pub fn stiffness_map(
-    model: &MapModel,
-    grid: &MapGrid,
-    settings: &MapSettings,
-    progress: &(dyn Fn(usize, usize) + Sync),
-) -> Vec<MapPoint> {
+pub fn stiffness_map(model: &MapModel, grid: &MapGrid, settings: &MapSettings, progress: &(dyn Fn(usize, usize) + Sync)) -> Vec<MapPoint> {
     map_with(model, grid, progress, |p_base, ik| {
         let (status, q, k) = model.analyse(p_base, model.spin, settings, ik);
         (status, q, k, model.spin)
@@ -184,13 +163,7 @@ pub fn stiffness_map(
 /// The map with the best rotation about the tool axis at every point: `spins` evenly spaced
 /// rotations over a full turn are tried, the best (largest `min(K_x, K_y, K_z)`) is refined by
 /// golden-section search on its neighbourhood.
-pub fn best_over_spin(
-    model: &MapModel,
-    grid: &MapGrid,
-    settings: &MapSettings,
-    spins: usize,
-    progress: &(dyn Fn(usize, usize) + Sync),
-) -> Vec<MapPoint> {
+pub fn best_over_spin(model: &MapModel, grid: &MapGrid, settings: &MapSettings, spins: usize, progress: &(dyn Fn(usize, usize) + Sync)) -> Vec<MapPoint> {
     let spins = spins.max(1);
     let step = std::f64::consts::TAU / spins as f64;
     map_with(model, grid, progress, |p_base, ik| {
@@ -283,20 +256,11 @@ mod tests {
     use crate::kinematics::Chain;
 
     fn settings() -> MapSettings {
-        MapSettings {
-            force: EQ15_FORCE,
-            limit_margin: 0.0,
-            home: Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians()),
-        }
+        MapSettings { force: EQ15_FORCE, limit_margin: 0.0, home: Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians()) }
     }
 
     fn cell_at(p: Vector3<f64>) -> Cell {
-        Cell {
-            table: RotaryTable::level_at(p.x, p.y, p.z),
-            placement: Placement::default(),
-            tcp: tcp_along_flange_z(0.3),
-            tool_spin: 0.0,
-        }
+        Cell { table: RotaryTable::level_at(p.x, p.y, p.z), placement: Placement::default(), tcp: tcp_along_flange_z(0.3), tool_spin: 0.0 }
     }
 
     #[test]

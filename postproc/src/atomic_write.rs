@@ -42,15 +42,24 @@ pub enum OutputCause {
 impl OutputError {
     /// Error for `path` from an I/O error.
     pub fn io(path: &Path, err: io::Error) -> Self {
-        Self { path: path.to_path_buf(), cause: OutputCause::Io(err) }
+        Self {
+            path: path.to_path_buf(),
+            cause: OutputCause::Io(err),
+        }
     }
     /// Error for `path` from a workbook error.
     pub fn xlsx(path: &Path, err: XlsxError) -> Self {
-        Self { path: path.to_path_buf(), cause: OutputCause::Xlsx(err) }
+        Self {
+            path: path.to_path_buf(),
+            cause: OutputCause::Xlsx(err),
+        }
     }
     /// Error for `path` about invalid input data.
     pub fn invalid(path: &Path, message: impl Into<String>) -> Self {
-        Self { path: path.to_path_buf(), cause: OutputCause::Invalid(message.into()) }
+        Self {
+            path: path.to_path_buf(),
+            cause: OutputCause::Invalid(message.into()),
+        }
     }
 }
 
@@ -90,7 +99,9 @@ fn parent_dir(path: &Path) -> &Path {
 
 /// Creates a new temp file `.{file}.tmp-{pid}-{n}` beside `path`.
 fn create_temp(path: &Path) -> io::Result<(PathBuf, File)> {
-    let name = path.file_name().ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "the path has no file name"))?;
+    let name = path
+        .file_name()
+        .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "the path has no file name"))?;
     let dir = parent_dir(path);
     let pid = std::process::id();
     let mut last_err = None;
@@ -117,7 +128,10 @@ fn sync_dir(dir: &Path) {
 /// Writes `path` atomically: `write` fills a buffered temp file in the same directory, which is
 /// then flushed, fsynced and renamed over `path`. On any error (from `write` or the file system)
 /// the temp file is removed and `path` is left as it was.
-pub fn write_atomic(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) -> io::Result<()> {
+pub fn write_atomic(
+    path: &Path,
+    write: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
+) -> io::Result<()> {
     let (temp, file) = create_temp(path)?;
     let result = (|| {
         let mut w = BufWriter::new(file);
@@ -147,7 +161,9 @@ pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> io::Result<()> {
 
 /// Serializes `workbook` to memory and writes it to `path` atomically. Errors name the path.
 pub fn save_workbook_atomic(path: &Path, workbook: &mut Workbook) -> Result<(), OutputError> {
-    let bytes = workbook.save_to_buffer().map_err(|e| OutputError::xlsx(path, e))?;
+    let bytes = workbook
+        .save_to_buffer()
+        .map_err(|e| OutputError::xlsx(path, e))?;
     write_atomic_bytes(path, &bytes).map_err(|e| OutputError::io(path, e))
 }
 
@@ -159,15 +175,18 @@ pub(crate) mod tests {
     /// A fresh, empty directory under the system temp dir.
     pub(crate) fn test_dir(tag: &str) -> PathBuf {
         let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-        let dir = std::env::temp_dir().join(format!("robomach-atomic-{tag}-{}-{n}", std::process::id()));
+        let dir =
+            std::env::temp_dir().join(format!("robomach-atomic-{tag}-{}-{n}", std::process::id()));
         let _ = fs::remove_dir_all(&dir);
         fs::create_dir_all(&dir).unwrap();
         dir
     }
 
     fn entries(dir: &Path) -> Vec<String> {
-        let mut v: Vec<String> =
-            fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        let mut v: Vec<String> = fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
         v.sort();
         v
     }

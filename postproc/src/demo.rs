@@ -126,11 +126,7 @@ pub fn demo_gcode(part: &TestPart, tool_radius: f64) -> String {
     let safe = top + 10.0;
     let _ = writeln!(g, "%");
     let _ = writeln!(g, "(robomach demo - {NOT_TO_STANDARD})");
-    let _ = writeln!(
-        g,
-        "(square {} diamond {} circle {} bore {} mm, tool radius {} mm)",
-        part.square, part.diamond, part.circle, part.bore, tool_radius
-    );
+    let _ = writeln!(g, "(square {} diamond {} circle {} bore {} mm, tool radius {} mm)", part.square, part.diamond, part.circle, part.bore, tool_radius);
     let _ = writeln!(g, "G21 G90 G94 G17");
     let _ = writeln!(g, "S{DEMO_RPM:.0} M3");
     let _ = writeln!(g, "F{DEMO_FEED_MM_MIN:.0}");

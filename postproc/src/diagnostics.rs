@@ -57,8 +57,22 @@ pub struct Diagnostic {
 impl Diagnostic {
     /// A diagnostic at `line:column` of `line_text` (the line is cut to
     /// [`MAX_LINE_TEXT_CHARS`] and a trailing `\r` removed).
-    pub fn new(severity: Severity, file: &str, line: usize, column: usize, line_text: &str, message: impl Into<String>) -> Self {
-        Diagnostic { file: file.to_owned(), line, column, line_text: clip_line(line_text), message: message.into(), severity }
+    pub fn new(
+        severity: Severity,
+        file: &str,
+        line: usize,
+        column: usize,
+        line_text: &str,
+        message: impl Into<String>,
+    ) -> Self {
+        Diagnostic {
+            file: file.to_owned(),
+            line,
+            column,
+            line_text: clip_line(line_text),
+            message: message.into(),
+            severity,
+        }
     }
 
     /// An error at `line:column`.
@@ -72,7 +86,13 @@ impl Diagnostic {
     }
 
     /// A diagnostic at a byte offset of the whole file `text` (see [`locate`]).
-    pub fn at_offset(severity: Severity, file: &str, text: &str, byte_offset: usize, message: impl Into<String>) -> Self {
+    pub fn at_offset(
+        severity: Severity,
+        file: &str,
+        text: &str,
+        byte_offset: usize,
+        message: impl Into<String>,
+    ) -> Self {
         let (line, column, line_text) = locate(text, byte_offset);
         Self::new(severity, file, line, column, &line_text, message)
     }

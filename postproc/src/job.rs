@@ -433,11 +433,7 @@ pub type UrdfLoader<'a> = &'a dyn Fn(&Path, Option<&str>, Option<[f64; NJ]>) -> 
 impl Job {
     /// Read and validate a job file from disk.
     pub fn load(path: &Path, urdf: UrdfLoader<'_>) -> Result<Job, JobError> {
-        let text = std::fs::read_to_string(path).map_err(|e| JobError {
-            file: path.to_path_buf(),
-            position: None,
-            message: format!("cannot read: {e}"),
-        })?;
+        let text = std::fs::read_to_string(path).map_err(|e| JobError { file: path.to_path_buf(), position: None, message: format!("cannot read: {e}") })?;
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Job::from_toml(&text, path, &base, urdf)
     }
@@ -450,11 +446,7 @@ impl Job {
             match e.span() {
                 Some(span) => {
                     let (line, col, line_text) = locate(text, span.start);
-                    JobError {
-                        file: file.to_path_buf(),
-                        position: Some((line, col)),
-                        message: format!("{msg}\n    | {line_text}"),
-                    }
+                    JobError { file: file.to_path_buf(), position: Some((line, col)), message: format!("{msg}\n    | {line_text}") }
                 }
                 None => err(msg),
             }
@@ -483,9 +475,7 @@ impl Job {
                 let p = base_dir.join(u);
                 urdf(&p, raw.robot.tip_link.as_deref(), raw.robot.stiffness).map_err(|e| format!("robot.urdf: {e}"))?
             }
-            (Some(p), None) => {
-                robot_preset(p).ok_or_else(|| format!("robot.preset: unknown preset \"{p}\": expected \"gp225\""))?
-            }
+            (Some(p), None) => robot_preset(p).ok_or_else(|| format!("robot.preset: unknown preset \"{p}\": expected \"gp225\""))?,
             (None, None) => Robot::gp225(),
         };
         let mut robot = robot;
@@ -505,9 +495,7 @@ impl Job {
         let mut tool = match t.preset.as_deref() {
             None | Some("r390-016") => Tool::r390_016(),
             Some("end-mill-10") => Tool::end_mill_10mm(),
-            Some(other) => {
-                return Err(format!("tool.preset: unknown tool \"{other}\": expected \"r390-016\" or \"end-mill-10\""));
-            }
+            Some(other) => return Err(format!("tool.preset: unknown tool \"{other}\": expected \"r390-016\" or \"end-mill-10\"")),
         };
         if let Some(d) = t.diameter_mm {
             tool.diameter = positive("tool.diameter_mm", d, "mm")? * 1e-3;
@@ -531,17 +519,11 @@ impl Job {
         let tcp = match (t.tcp_mm, t.length_mm) {
             (Some(p), _) => {
                 let p = finite3("tool.tcp_mm", p)?;
-                Isometry3::from_parts(
-                    Translation3::new(p[0] * 1e-3, p[1] * 1e-3, p[2] * 1e-3),
-                    rpy(finite3("tool.tcp_rpy_deg", t.tcp_rpy_deg.unwrap_or([0.0; 3]))?),
-                )
+                Isometry3::from_parts(Translation3::new(p[0] * 1e-3, p[1] * 1e-3, p[2] * 1e-3), rpy(finite3("tool.tcp_rpy_deg", t.tcp_rpy_deg.unwrap_or([0.0; 3]))?))
             }
             (None, l) => {
                 let l = positive("tool.length_mm", l.unwrap_or(300.0), "mm")?;
-                Isometry3::from_parts(
-                    Translation3::new(0.0, 0.0, l * 1e-3),
-                    rpy(finite3("tool.tcp_rpy_deg", t.tcp_rpy_deg.unwrap_or([0.0; 3]))?),
-                )
+                Isometry3::from_parts(Translation3::new(0.0, 0.0, l * 1e-3), rpy(finite3("tool.tcp_rpy_deg", t.tcp_rpy_deg.unwrap_or([0.0; 3]))?))
             }
         };
         // Material
@@ -551,9 +533,7 @@ impl Job {
                 format!("material: unknown material \"{id}\": expected one of {}", Material::preset_ids().join(", "))
             })?,
             Some(MaterialSpec::Custom(m)) => {
-                for (k, v) in
-                    [("k_tc", m.k_tc), ("k_rc", m.k_rc), ("k_ac", m.k_ac), ("k_te", m.k_te), ("k_re", m.k_re), ("k_ae", m.k_ae)]
-                {
+                for (k, v) in [("k_tc", m.k_tc), ("k_rc", m.k_rc), ("k_ac", m.k_ac), ("k_te", m.k_te), ("k_re", m.k_re), ("k_ae", m.k_ae)] {
                     finite(&format!("material.{k}"), v)?;
                 }
                 Material {
@@ -575,10 +555,7 @@ impl Job {
         let tb = &raw.table;
         let pos = finite3("table.position_mm", tb.position_mm.unwrap_or([1900.0, 0.0, 650.0]))?;
         let table = RotaryTable {
-            pose: Isometry3::from_parts(
-                Translation3::new(pos[0] * 1e-3, pos[1] * 1e-3, pos[2] * 1e-3),
-                rpy(finite3("table.rpy_deg", tb.rpy_deg.unwrap_or([0.0; 3]))?),
-            ),
+            pose: Isometry3::from_parts(Translation3::new(pos[0] * 1e-3, pos[1] * 1e-3, pos[2] * 1e-3), rpy(finite3("table.rpy_deg", tb.rpy_deg.unwrap_or([0.0; 3]))?)),
             tilt: finite("table.tilt_deg", tb.tilt_deg.unwrap_or(0.0))?.to_radians(),
             rotation: finite("table.rotation_deg", tb.rotation_deg.unwrap_or(0.0))?.to_radians(),
         };
@@ -590,15 +567,9 @@ impl Job {
             rotation: finite("placement.rotation_deg", pl.rotation_deg.unwrap_or(0.0))?.to_radians(),
         };
         let ps = &raw.path;
-        let cell = Cell {
-            table,
-            placement,
-            tcp,
-            tool_spin: finite("path.tool_spin_deg", ps.tool_spin_deg.unwrap_or(0.0))?.to_radians(),
-        };
+        let cell = Cell { table, placement, tcp, tool_spin: finite("path.tool_spin_deg", ps.tool_spin_deg.unwrap_or(0.0))?.to_radians() };
         // Path
-        let configuration =
-            ps.configuration.as_deref().map(parse_configuration).transpose().map_err(|e| format!("path.configuration: {e}"))?;
+        let configuration = ps.configuration.as_deref().map(parse_configuration).transpose().map_err(|e| format!("path.configuration: {e}"))?;
         let home = ps.home_deg.unwrap_or([0.0, 30.0, 0.0, 0.0, -60.0, 0.0]);
         for v in home {
             finite("path.home_deg", v)?;
@@ -614,21 +585,9 @@ impl Job {
             configuration,
             home: Joints::from_fn(|i, _| home[i].to_radians()),
             singularity: SingularityThresholds {
-                wrist: sing
-                    .wrist_deg
-                    .map(|v| positive("path.singularity.wrist_deg", v, "deg"))
-                    .transpose()?
-                    .map_or(defaults.wrist, f64::to_radians),
-                elbow: sing
-                    .elbow_deg
-                    .map(|v| positive("path.singularity.elbow_deg", v, "deg"))
-                    .transpose()?
-                    .map_or(defaults.elbow, f64::to_radians),
-                shoulder: sing
-                    .shoulder_mm
-                    .map(|v| positive("path.singularity.shoulder_mm", v, "mm"))
-                    .transpose()?
-                    .map_or(defaults.shoulder, |v| v * 1e-3),
+                wrist: sing.wrist_deg.map(|v| positive("path.singularity.wrist_deg", v, "deg")).transpose()?.map_or(defaults.wrist, f64::to_radians),
+                elbow: sing.elbow_deg.map(|v| positive("path.singularity.elbow_deg", v, "deg")).transpose()?.map_or(defaults.elbow, f64::to_radians),
+                shoulder: sing.shoulder_mm.map(|v| positive("path.singularity.shoulder_mm", v, "mm")).transpose()?.map_or(defaults.shoulder, |v| v * 1e-3),
             },
         };
         let sample_spacing = positive("path.sample_spacing_mm", ps.sample_spacing_mm.unwrap_or(1.0), "mm")? * 1e-3;
@@ -656,8 +615,7 @@ impl Job {
                 radial_depth: need("radial_depth_mm", o.radial_depth_mm, "mm")? * 1e-3,
                 mode,
             };
-            let feed_override =
-                o.feed_mm_min.map(|f| positive(&key("feed_mm_min"), f, "mm/min")).transpose()?.map(|f| f * 1e-3 / 60.0);
+            let feed_override = o.feed_mm_min.map(|f| positive(&key("feed_mm_min"), f, "mm/min")).transpose()?.map(|f| f * 1e-3 / 60.0);
             let samples = o.samples_per_period.unwrap_or(32);
             let slices = o.axial_slices.unwrap_or(16);
             if !(4..=4096).contains(&samples) {
@@ -681,10 +639,7 @@ impl Job {
         let output_dir = base_dir.join(raw.output.directory.clone().unwrap_or_else(|| PathBuf::from("robomach-out")));
         Ok(Job {
             source: file.to_path_buf(),
-            title: raw
-                .title
-                .clone()
-                .unwrap_or_else(|| file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()),
+            title: raw.title.clone().unwrap_or_else(|| file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()),
             robot,
             tool,
             material,
@@ -754,11 +709,7 @@ fn optimize_settings(o: &OptimizeSpec, tolerance: f64) -> Result<OptimizeSetting
     let upper = o.upper_tolerance_mm.map_or(tolerance, |v| v * 1e-3);
     let lower = o.lower_limit_mm.map_or(upper / 2.0, |v| v * 1e-3);
     if !(upper.is_finite() && upper > 0.0 && lower.is_finite() && lower >= 0.0 && lower < upper) {
-        return Err(format!(
-            "optimize: need 0 <= lower_limit_mm < upper_tolerance_mm, got {} and {} mm",
-            lower * 1e3,
-            upper * 1e3
-        ));
+        return Err(format!("optimize: need 0 <= lower_limit_mm < upper_tolerance_mm, got {} and {} mm", lower * 1e3, upper * 1e3));
     }
     let fz = range("feed_per_tooth_mm", o.feed_per_tooth_mm, [0.01, 0.2], 1e-3)?;
     if fz[0] <= 0.0 {

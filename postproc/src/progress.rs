@@ -29,11 +29,7 @@ impl DelayedProgress {
 
     /// Report `done` of `total` (callable from worker threads).
     pub fn update(&self, done: usize, _total: usize) {
-        if self.enabled
-            && !self.shown.load(Ordering::Relaxed)
-            && self.start.elapsed() > SHOW_AFTER
-            && !self.shown.swap(true, Ordering::Relaxed)
-        {
+        if self.enabled && !self.shown.load(Ordering::Relaxed) && self.start.elapsed() > SHOW_AFTER && !self.shown.swap(true, Ordering::Relaxed) {
             self.bar.set_draw_target(ProgressDrawTarget::stderr());
         }
         self.bar.set_position(done as u64);

@@ -146,7 +146,11 @@ const M_TO_MM: f64 = 1000.0;
 fn point_cells(p: &PointDeviation, out: &mut Vec<Cell>) {
     out.clear();
     let num = |v: f64| {
-        if v.is_finite() { Cell::Num(v) } else { Cell::Empty }
+        if v.is_finite() {
+            Cell::Num(v)
+        } else {
+            Cell::Empty
+        }
     };
     let reachable = p.status != PointStatus::Unreachable;
     let deviation = p.status.has_deviation();
@@ -160,7 +164,11 @@ fn point_cells(p: &PointDeviation, out: &mut Vec<Cell>) {
         out.push(num(v * M_TO_MM));
     }
     for v in p.q.iter() {
-        out.push(if reachable { num(v.to_degrees()) } else { Cell::Empty });
+        out.push(if reachable {
+            num(v.to_degrees())
+        } else {
+            Cell::Empty
+        });
     }
     if reachable {
         out.push(Cell::Text(p.configuration.label()));
@@ -174,9 +182,18 @@ fn point_cells(p: &PointDeviation, out: &mut Vec<Cell>) {
     for v in p.force_base.mean.iter().chain(p.force_base.peak.iter()) {
         out.push(num(*v));
     }
-    let dev = [&p.deviation_base.mean, &p.deviation_base.peak, &p.deviation_part.mean, &p.deviation_part.peak];
+    let dev = [
+        &p.deviation_base.mean,
+        &p.deviation_base.peak,
+        &p.deviation_part.mean,
+        &p.deviation_part.peak,
+    ];
     for v in dev.iter().flat_map(|v| v.iter()) {
-        out.push(if deviation { num(v * M_TO_MM) } else { Cell::Empty });
+        out.push(if deviation {
+            num(v * M_TO_MM)
+        } else {
+            Cell::Empty
+        });
     }
     for v in [p.deviation_base.mean.norm(), p.peak_norm] {
         out.push(if deviation { num(v * M_TO_MM) } else { Cell::Empty });
@@ -208,7 +225,10 @@ impl Formats {
     fn new() -> Self {
         Self {
             bold: Format::new().set_bold(),
-            header: Format::new().set_bold().set_text_wrap().set_align(FormatAlign::Center),
+            header: Format::new()
+                .set_bold()
+                .set_text_wrap()
+                .set_align(FormatAlign::Center),
             title: Format::new().set_bold().set_font_size(14),
             section: Format::new().set_bold().set_font_size(12),
             note: Format::new().set_italic(),
@@ -239,12 +259,16 @@ pub fn write_deviation_workbook(
     if points.len() > MAX_DATA_ROWS {
         return Err(OutputError::invalid(
             path,
-            format!("{} points do not fit one sheet (at most {MAX_DATA_ROWS} rows); write the CSV instead", points.len()),
+            format!(
+                "{} points do not fit one sheet (at most {MAX_DATA_ROWS} rows); write the CSV instead",
+                points.len()
+            ),
         ));
     }
     let mut workbook = Workbook::new();
     workbook.set_zip_compression_level(ZIP_COMPRESSION_LEVEL);
-    build_deviation_workbook(&mut workbook, info, summary, points).map_err(|e| OutputError::xlsx(path, e))?;
+    build_deviation_workbook(&mut workbook, info, summary, points)
+        .map_err(|e| OutputError::xlsx(path, e))?;
     save_workbook_atomic(path, &mut workbook)
 }
 
@@ -265,7 +289,13 @@ fn build_deviation_workbook(
 }
 
 /// Writes `v` when finite, else leaves the cell empty.
-fn write_num(ws: &mut Worksheet, row: u32, col: u16, v: f64, fmt: &Format) -> Result<(), XlsxError> {
+fn write_num(
+    ws: &mut Worksheet,
+    row: u32,
+    col: u16,
+    v: f64,
+    fmt: &Format,
+) -> Result<(), XlsxError> {
     if v.is_finite() {
         ws.write_number_with_format(row, col, v, fmt)?;
     }
@@ -274,7 +304,13 @@ fn write_num(ws: &mut Worksheet, row: u32, col: u16, v: f64, fmt: &Format) -> Re
 
 /// One frame's small table: a title, the header and the "Maximum"/"Mean" rows. Returns the next
 /// free row.
-fn write_axis_table(ws: &mut Worksheet, f: &Formats, row: u32, title: &str, s: &AxisSummary) -> Result<u32, XlsxError> {
+fn write_axis_table(
+    ws: &mut Worksheet,
+    f: &Formats,
+    row: u32,
+    title: &str,
+    s: &AxisSummary,
+) -> Result<u32, XlsxError> {
     ws.write_string_with_format(row, 0, title, &f.section)?;
     let headers = ["", "X [mm]", "Y [mm]", "Z [mm]", "|d| [mm]"];
     for (c, h) in headers.iter().enumerate() {
@@ -291,7 +327,12 @@ fn write_axis_table(ws: &mut Worksheet, f: &Formats, row: u32, title: &str, s: &
     Ok(row + 4)
 }
 
-fn write_summary_sheet(ws: &mut Worksheet, f: &Formats, info: &RunInfo, s: &DeviationSummary) -> Result<(), XlsxError> {
+fn write_summary_sheet(
+    ws: &mut Worksheet,
+    f: &Formats,
+    info: &RunInfo,
+    s: &DeviationSummary,
+) -> Result<(), XlsxError> {
     ws.set_column_width(0, 34)?;
     for c in 1..5u16 {
         ws.set_column_width(c, 12)?;
@@ -313,7 +354,13 @@ fn write_summary_sheet(ws: &mut Worksheet, f: &Formats, info: &RunInfo, s: &Devi
 
     let mut row = 4;
     row = write_axis_table(ws, f, row, "Deviation in the robot base frame", &s.base)? + 1;
-    row = write_axis_table(ws, f, row, "Deviation in the part (workpiece) frame", &s.part)? + 1;
+    row = write_axis_table(
+        ws,
+        f,
+        row,
+        "Deviation in the part (workpiece) frame",
+        &s.part,
+    )? + 1;
 
     ws.write_string_with_format(row, 0, "Surface location error", &f.section)?;
     ws.write_string_with_format(row + 1, 0, "SLE maximum |SLE| [mm]", &f.bold)?;
@@ -366,7 +413,11 @@ fn write_summary_sheet(ws: &mut Worksheet, f: &Formats, info: &RunInfo, s: &Devi
     Ok(())
 }
 
-fn write_points_sheet(ws: &mut Worksheet, f: &Formats, points: &[PointDeviation]) -> Result<(), XlsxError> {
+fn write_points_sheet(
+    ws: &mut Worksheet,
+    f: &Formats,
+    points: &[PointDeviation],
+) -> Result<(), XlsxError> {
     // Widths and panes first: constant memory mode writes rows out as they complete.
     for (c, (h, kind)) in POINT_COLUMNS.iter().enumerate() {
         let width = match kind {
@@ -471,7 +522,17 @@ pub fn write_deviation_csv(path: &Path, points: &[PointDeviation]) -> Result<(),
 /// The summary as `quantity,value,unit` lines (see [`write_summary_csv`]).
 fn summary_rows(s: &DeviationSummary) -> Vec<(String, Option<f64>, &'static str)> {
     let count = |name: &str, n: usize| (name.to_string(), Some(n as f64), "count");
-    let mm = |name: String, v: f64| (name, if v.is_finite() { Some(v * M_TO_MM) } else { None }, "mm");
+    let mm = |name: String, v: f64| {
+        (
+            name,
+            if v.is_finite() {
+                Some(v * M_TO_MM)
+            } else {
+                None
+            },
+            "mm",
+        )
+    };
     let mut rows = vec![
         count("points", s.points),
         count("cutting_points", s.cutting_points),
@@ -543,9 +604,20 @@ mod tests {
             position_base: Vector3::new(1.1 + 0.001 * s, 0.3, 0.45),
             status,
             q,
-            configuration: Configuration { back: false, elbow_down: i == 1, flip: false },
-            singularity: SingularityProximity { wrist: 0.5, elbow: 0.25, shoulder: 0.3 },
-            force_base: PeriodStats { mean: Vector3::new(100.0 + s, -50.0, 20.0), peak: Vector3::new(180.0, -90.5, 35.25) },
+            configuration: Configuration {
+                back: false,
+                elbow_down: i == 1,
+                flip: false,
+            },
+            singularity: SingularityProximity {
+                wrist: 0.5,
+                elbow: 0.25,
+                shoulder: 0.3,
+            },
+            force_base: PeriodStats {
+                mean: Vector3::new(100.0 + s, -50.0, 20.0),
+                peak: Vector3::new(180.0, -90.5, 35.25),
+            },
             deviation_base: PeriodStats {
                 mean: Vector3::new(1.2e-4 * (s + 1.0), -3.4e-5, 5.6e-6),
                 peak: Vector3::new(2.5e-4, -7.0e-5, 1.0e-5),
@@ -586,7 +658,10 @@ mod tests {
             unreachable: 1,
             above_tolerance: 1,
             base: axis,
-            part: AxisSummary { max_norm: 5.0e-4, ..axis },
+            part: AxisSummary {
+                max_norm: 5.0e-4,
+                ..axis
+            },
             sle_max_abs: 4.2e-5,
             sle_mean_abs: 3.0e-5,
         }
@@ -599,7 +674,10 @@ mod tests {
             tool: "D16 Z3 end mill".into(),
             material: "AlMg3".into(),
             job_file: Some("jobs/pocket.toml".into()),
-            notes: vec!["joint stiffness: estimated".into(), "Kc: from handbook".into()],
+            notes: vec![
+                "joint stiffness: estimated".into(),
+                "Kc: from handbook".into(),
+            ],
             tolerance: 1e-4,
         }
     }
@@ -622,11 +700,16 @@ mod tests {
         write_deviation_workbook(&path, &info(), &summary(), &pts).unwrap();
 
         let mut wb = open_workbook_auto(&path).unwrap();
-        assert_eq!(wb.sheet_names(), vec!["Summary".to_string(), "Points".to_string()]);
+        assert_eq!(
+            wb.sheet_names(),
+            vec!["Summary".to_string(), "Points".to_string()]
+        );
 
         let p = wb.worksheet_range("Points").unwrap();
         assert_eq!(p.get_size(), (pts.len() + 1, POINT_COLUMN_COUNT));
-        let headers: Vec<String> = (0..POINT_COLUMN_COUNT).map(|c| p.get((0, c)).unwrap().to_string()).collect();
+        let headers: Vec<String> = (0..POINT_COLUMN_COUNT)
+            .map(|c| p.get((0, c)).unwrap().to_string())
+            .collect();
         assert_eq!(headers, point_headers().map(str::to_string).to_vec());
         assert_eq!(headers[0], "index");
         assert_eq!(headers[col("dx base mean [mm]")], "dx base mean [mm]");
@@ -638,9 +721,15 @@ mod tests {
             other => panic!("row {r} {name}: {other:?}"),
         };
         // Deviation in mm = m * 1000.
-        assert!((num(1, "dx base mean [mm]") - pts[0].deviation_base.mean.x * 1000.0).abs() < 1e-12);
-        assert!((num(2, "dy part peak [mm]") - pts[1].deviation_part.peak.y * 1000.0).abs() < 1e-12);
-        assert!((num(1, "|d| mean [mm]") - pts[0].deviation_base.mean.norm() * 1000.0).abs() < 1e-12);
+        assert!(
+            (num(1, "dx base mean [mm]") - pts[0].deviation_base.mean.x * 1000.0).abs() < 1e-12
+        );
+        assert!(
+            (num(2, "dy part peak [mm]") - pts[1].deviation_part.peak.y * 1000.0).abs() < 1e-12
+        );
+        assert!(
+            (num(1, "|d| mean [mm]") - pts[0].deviation_base.mean.norm() * 1000.0).abs() < 1e-12
+        );
         assert!((num(1, "SLE [mm]") - 0.042).abs() < 1e-12);
         assert!((num(1, "q1 [deg]") - 0.0).abs() < 1e-12);
         assert!((num(2, "q5 [deg]") - (-0.31f64).to_degrees()).abs() < 1e-12);
@@ -648,8 +737,14 @@ mod tests {
         assert!((num(1, "Fy peak [N]") - -90.5).abs() < 1e-12);
         assert!((num(1, "wrist singularity [deg]") - 0.5f64.to_degrees()).abs() < 1e-12);
         assert_eq!(p.get((1, col("status"))), Some(&Data::String("ok".into())));
-        assert_eq!(p.get((2, col("status"))), Some(&Data::String("near_singularity".into())));
-        assert_eq!(p.get((2, col("configuration"))), Some(&Data::String("front/down/noflip".into())));
+        assert_eq!(
+            p.get((2, col("status"))),
+            Some(&Data::String("near_singularity".into()))
+        );
+        assert_eq!(
+            p.get((2, col("configuration"))),
+            Some(&Data::String("front/down/noflip".into()))
+        );
         assert_eq!(p.get((1, col("cutting"))), Some(&Data::Bool(true)));
         assert_eq!(p.get((2, col("cutting"))), Some(&Data::Bool(false)));
         assert_eq!(p.get((3, col("index"))), Some(&Data::Float(2.0)));
@@ -658,14 +753,30 @@ mod tests {
 
         // Unreachable row (row 3): no deviations, no joints, no configuration.
         let unreachable = 3;
-        assert_eq!(p.get((unreachable, col("status"))), Some(&Data::String("unreachable".into())));
+        assert_eq!(
+            p.get((unreachable, col("status"))),
+            Some(&Data::String("unreachable".into()))
+        );
         for c in col("dx base mean [mm]")..POINT_COLUMN_COUNT {
-            assert_eq!(p.get((unreachable, c)), Some(&Data::Empty), "column {}", headers[c]);
+            assert_eq!(
+                p.get((unreachable, c)),
+                Some(&Data::Empty),
+                "column {}",
+                headers[c]
+            );
         }
         for c in col("q1 [deg]")..=col("shoulder singularity [mm]") {
-            assert_eq!(p.get((unreachable, c)), Some(&Data::Empty), "column {}", headers[c]);
+            assert_eq!(
+                p.get((unreachable, c)),
+                Some(&Data::Empty),
+                "column {}",
+                headers[c]
+            );
         }
-        assert!(matches!(p.get((unreachable, col("x part [mm]"))), Some(Data::Float(_))));
+        assert!(matches!(
+            p.get((unreachable, col("x part [mm]"))),
+            Some(Data::Float(_))
+        ));
         // Out of limits (row 4): joints and configuration written, deviations empty.
         assert!(matches!(p.get((4, col("q1 [deg]"))), Some(Data::Float(_))));
         assert_eq!(p.get((4, col("dx part peak [mm]"))), Some(&Data::Empty));
@@ -681,7 +792,10 @@ mod tests {
         assert!(all_text.contains("quasi-static"), "{all_text}");
         assert!(all_text.contains("upper bound"), "{all_text}");
         let base = find_label(&s, "Deviation in the robot base frame");
-        assert_eq!((1..5).map(|c| text(base + 1, c)).collect::<Vec<_>>(), ["X [mm]", "Y [mm]", "Z [mm]", "|d| [mm]"]);
+        assert_eq!(
+            (1..5).map(|c| text(base + 1, c)).collect::<Vec<_>>(),
+            ["X [mm]", "Y [mm]", "Z [mm]", "|d| [mm]"]
+        );
         assert_eq!(text(base + 2, 0), "Maximum deviation");
         assert_eq!(text(base + 3, 0), "Mean deviation");
         assert!((sv(base + 2, 1) - 0.25).abs() < 1e-12);
@@ -718,9 +832,12 @@ mod tests {
         for line in &lines[1..] {
             assert_eq!(line.split(',').count(), POINT_COLUMN_COUNT, "{line}");
         }
-        let field = |row: usize, name: &str| lines[row].split(',').nth(col(name)).unwrap().to_string();
+        let field =
+            |row: usize, name: &str| lines[row].split(',').nth(col(name)).unwrap().to_string();
         let value = |row: usize, name: &str| field(row, name).parse::<f64>().unwrap();
-        assert!((value(1, "dx base mean [mm]") - pts[0].deviation_base.mean.x * 1000.0).abs() < 1e-6);
+        assert!(
+            (value(1, "dx base mean [mm]") - pts[0].deviation_base.mean.x * 1000.0).abs() < 1e-6
+        );
         assert_eq!(field(1, "dx base mean [mm]"), "0.120000");
         assert!((value(5, "dz part peak [mm]") - 0.013).abs() < 1e-9);
         assert!((value(2, "q5 [deg]") - (-0.31f64).to_degrees()).abs() < 1e-6);
@@ -731,7 +848,14 @@ mod tests {
         assert_eq!(field(2, "configuration"), "front/down/noflip");
         // Unreachable: empty deviation, joint and configuration fields, positions present.
         assert_eq!(field(3, "status"), "unreachable");
-        for name in ["dx base mean [mm]", "dz part peak [mm]", "|d| mean [mm]", "SLE [mm]", "q1 [deg]", "configuration"] {
+        for name in [
+            "dx base mean [mm]",
+            "dz part peak [mm]",
+            "|d| mean [mm]",
+            "SLE [mm]",
+            "q1 [deg]",
+            "configuration",
+        ] {
             assert_eq!(field(3, name), "", "{name}");
         }
         assert_eq!(field(3, "x part [mm]"), "102.000000");
@@ -766,7 +890,8 @@ mod tests {
         assert!(msg.contains("missing-dir"), "{msg}");
         assert!(msg.contains("points.csv"), "{msg}");
         assert!(matches!(err.cause, OutputCause::Io(_)));
-        let err = write_deviation_workbook(&dir.join("x/y.xlsx"), &info(), &summary(), &[]).unwrap_err();
+        let err =
+            write_deviation_workbook(&dir.join("x/y.xlsx"), &info(), &summary(), &[]).unwrap_err();
         assert!(err.to_string().contains("y.xlsx"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
@@ -777,7 +902,12 @@ mod tests {
     #[ignore]
     fn write_100k_points_timing() {
         let dir = test_dir("dev-100k");
-        let statuses = [PointStatus::Ok, PointStatus::Ok, PointStatus::NearSingularity, PointStatus::Unreachable];
+        let statuses = [
+            PointStatus::Ok,
+            PointStatus::Ok,
+            PointStatus::NearSingularity,
+            PointStatus::Unreachable,
+        ];
         let pts: Vec<PointDeviation> = (0..100_000).map(|i| point(i, statuses[i % 4])).collect();
         let t0 = std::time::Instant::now();
         write_deviation_workbook(&dir.join("big.xlsx"), &info(), &summary(), &pts).unwrap();

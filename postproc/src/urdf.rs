@@ -240,11 +240,7 @@ impl<'a, 'i> Parser<'a, 'i> {
     /// A required attribute.
     fn req_attr(&self, node: Node<'a, 'i>, attr: &str, expected: &str) -> Result<&'a str, UrdfError> {
         node.attribute(attr).ok_or_else(|| {
-            self.err_at(
-                UrdfErrorKind::MissingAttribute,
-                node,
-                format!("{}: missing attribute `{attr}` ({expected})", describe(node)),
-            )
+            self.err_at(UrdfErrorKind::MissingAttribute, node, format!("{}: missing attribute `{attr}` ({expected})", describe(node)))
         })
     }
 
@@ -292,9 +288,8 @@ impl<'a, 'i> Parser<'a, 'i> {
     /// A required attribute holding one finite number.
     fn req_number(&self, node: Node<'a, 'i>, attr: &str, expected: &str) -> Result<f64, UrdfError> {
         self.req_attr(node, attr, expected)?;
-        self.number(node, attr)?.ok_or_else(|| {
-            self.err_at(UrdfErrorKind::MissingAttribute, node, format!("{}: missing attribute `{attr}`", describe(node)))
-        })
+        self.number(node, attr)?
+            .ok_or_else(|| self.err_at(UrdfErrorKind::MissingAttribute, node, format!("{}: missing attribute `{attr}`", describe(node))))
     }
 
     /// The whole import.
@@ -401,16 +396,13 @@ impl<'a, 'i> Parser<'a, 'i> {
                         let joint_of = |c: usize| parent_joint.get(c).copied().flatten().and_then(|j| joints.get(j));
                         // Start the listing at the parent link of the joint that comes first in the file.
                         let first_at = (0..cyc.len())
-                            .min_by_key(|&k| {
-                                joint_of(cyc.get(k).copied().unwrap_or(0)).map_or(usize::MAX, |j| j.node.range().start)
-                            })
+                            .min_by_key(|&k| joint_of(cyc.get(k).copied().unwrap_or(0)).map_or(usize::MAX, |j| j.node.range().start))
                             .unwrap_or(0);
                         let n = cyc.len().max(1);
                         cyc.rotate_left((first_at + n - 1) % n);
                         let mut names: Vec<&str> = cyc.iter().map(|&c| link_name(c)).collect();
                         names.extend(cyc.first().map(|&c| link_name(c)));
-                        let cjoints: Vec<&JointRec> =
-                            cyc.iter().cycle().skip(1).take(cyc.len()).filter_map(|&c| joint_of(c)).collect();
+                        let cjoints: Vec<&JointRec> = cyc.iter().cycle().skip(1).take(cyc.len()).filter_map(|&c| joint_of(c)).collect();
                         let first = cjoints.first();
                         let jn: Vec<&str> = cjoints.iter().map(|j| j.name).collect();
                         let msg = format!("the joints form a cycle: links {} (joints {})", names.join(" -> "), jn.join(", "));
@@ -573,10 +565,7 @@ impl<'a, 'i> Parser<'a, 'i> {
                     return Err(self.err_at(
                         K::UnsupportedJoint,
                         mimic,
-                        format!(
-                            "<mimic> of <joint name=\"{}\">: robomach needs 6 independent joints, a mimic joint is not one",
-                            j.name
-                        ),
+                        format!("<mimic> of <joint name=\"{}\">: robomach needs 6 independent joints, a mimic joint is not one", j.name),
                     ));
                 }
             }
@@ -712,9 +701,9 @@ impl<'a, 'i> Parser<'a, 'i> {
                 jt.damping = *c;
             }
         }
-        let joints: [Joint; NJ] = chain.try_into().map_err(|v: Vec<Joint>| {
-            self.err(K::Model, None, format!("internal error: {} joints collected, expected {NJ}", v.len()))
-        })?;
+        let joints: [Joint; NJ] = chain
+            .try_into()
+            .map_err(|v: Vec<Joint>| self.err(K::Model, None, format!("internal error: {} joints collected, expected {NJ}", v.len())))?;
         let name = root.attribute("name").unwrap_or(self.file);
         Robot::from_chain(name, joints, flange).map_err(|e| self.err(K::Model, None, e.to_string()))
     }
@@ -850,9 +839,7 @@ mod tests {
     #[test]
     fn rpy_matches_hand_composed_rotation() {
         // Direct formula vs the hand composition, many angle triples.
-        for (r, p, y) in
-            [(0.3, -0.2, 0.1), (PI, -FRAC_PI_2, 0.0), (-2.5, 1.2, 3.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)]
-        {
+        for (r, p, y) in [(0.3, -0.2, 0.1), (PI, -FRAC_PI_2, 0.0), (-2.5, 1.2, 3.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)] {
             assert!((rpy_matrix(r, p, y) - hand_rpy(r, p, y)).abs().max() < 1e-14);
             let iso = origin_isometry([0.0; 3], [r, p, y]);
             assert!((iso.rotation.to_rotation_matrix().into_inner() - hand_rpy(r, p, y)).abs().max() < 1e-14);
@@ -888,11 +875,8 @@ mod tests {
         // 1. Between link_2_l and link_3_u: a fixed joint shifted and turned by 90 deg about z;
         //    joint_3_u's origin compensates: R^T (o - p) = Rz(-90)(-0.1, -0.2, 0.75) = (-0.2, 0.1, 0.75).
         let text = edit(SAMPLE, "<parent link=\"link_2_l\"/>", "<parent link=\"link_2b\"/>");
-        let text = edit(
-            &text,
-            "<origin xyz=\"0 0 1.150\" rpy=\"0 0 0\"/>",
-            "<origin xyz=\"-0.2 0.1 0.75\" rpy=\"0 0 -1.5707963267948966\"/>",
-        );
+        let text =
+            edit(&text, "<origin xyz=\"0 0 1.150\" rpy=\"0 0 0\"/>", "<origin xyz=\"-0.2 0.1 0.75\" rpy=\"0 0 -1.5707963267948966\"/>");
         let text = edit(
             &text,
             "<link name=\"flange\"/>",
@@ -1050,12 +1034,9 @@ mod tests {
         assert!(e.to_string().starts_with(&format!("{FILE}:{}: ", line_col(SAMPLE, "<robot", 0))), "{e}");
         assert!(e.message.contains("tip link \"tool9\" not found") && e.message.contains("link_6_t, flange, tool0"), "{e}");
         // Tip not below the base.
-        let e = robot_from_urdf(
-            SAMPLE,
-            FILE,
-            &UrdfOptions { base_link: Some("link_2_l".into()), tip_link: Some("link_1_s".into()), ..opts() },
-        )
-        .unwrap_err();
+        let e =
+            robot_from_urdf(SAMPLE, FILE, &UrdfOptions { base_link: Some("link_2_l".into()), tip_link: Some("link_1_s".into()), ..opts() })
+                .unwrap_err();
         assert!(e.kind == K::Topology && e.to_string().contains(&line_col(SAMPLE, "<link name=\"link_1_s\"", 0)), "{e}");
         // Prismatic joint on the path.
         let t = edit(SAMPLE, "<joint name=\"joint_3_u\" type=\"revolute\">", "<joint name=\"joint_3_u\" type=\"prismatic\">");
@@ -1072,8 +1053,7 @@ mod tests {
         let t = edit(SAMPLE, "<dynamics damping=\"5.89\"/>", "<mimic joint=\"joint_4_r\"/>");
         check(&t, K::UnsupportedJoint, line_col(&t, "<mimic", 0), &["mimic", "joint_6_t"]);
         // Zero axis.
-        let t =
-            edit(SAMPLE, "<axis xyz=\"0 -1 0\"/>\n    <limit lower=\"-2.18", "<axis xyz=\"0 0 0\"/>\n    <limit lower=\"-2.18");
+        let t = edit(SAMPLE, "<axis xyz=\"0 -1 0\"/>\n    <limit lower=\"-2.18", "<axis xyz=\"0 0 0\"/>\n    <limit lower=\"-2.18");
         check(
             &t,
             K::InvalidValue,

@@ -98,11 +98,7 @@ fn find_beside(dir: &Path, name: &str, ext: &str) -> Option<PathBuf> {
     let candidates = if name.contains('.') {
         vec![name.to_string(), name.to_ascii_uppercase(), name.to_ascii_lowercase()]
     } else {
-        vec![
-            format!("{name}.{ext}"),
-            format!("{name}.{}", ext.to_ascii_uppercase()),
-            format!("{}.{ext}", name.to_ascii_lowercase()),
-        ]
+        vec![format!("{name}.{ext}"), format!("{name}.{}", ext.to_ascii_uppercase()), format!("{}.{ext}", name.to_ascii_lowercase())]
     };
     candidates.into_iter().map(|c| dir.join(c)).find(|p| p.is_file())
 }
@@ -155,10 +151,7 @@ mod tests {
         assert!(dialect_for(Path::new("PocketMill.mod")).is_some());
         assert!(dialect_for(Path::new("POCKET_MILL.src")).is_some());
         assert!(dialect_for(Path::new("part.docx")).is_none());
-        assert_eq!(
-            called_files("jbi", "NOP\r\nCALL JOB:ROUGH\r\nCALL JOB:FINISH IF IN#(1)=ON\r\nEND\r\n"),
-            ["ROUGH.JBI", "FINISH.JBI"]
-        );
+        assert_eq!(called_files("jbi", "NOP\r\nCALL JOB:ROUGH\r\nCALL JOB:FINISH IF IN#(1)=ON\r\nEND\r\n"), ["ROUGH.JBI", "FINISH.JBI"]);
         assert_eq!(called_files("ls", "  3:  CALL TOOL_CHECK ;"), ["TOOL_CHECK.LS"]);
         assert_eq!(called_files("nc", "N10 M98 P4001 L2"), ["O4001"]);
     }
