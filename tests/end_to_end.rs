@@ -70,10 +70,7 @@ fn simulate_sample_job_and_urdf_robot_agree() {
     assert!(!stdout.contains("warning"), "no reader warning for this program: {stdout}");
     let preset = csv(&out.join("bracket-deviation-points.csv"));
     // The same job with the robot loaded from the URDF sample gives the same deviations.
-    let urdf_job = std::fs::read_to_string(&job).unwrap().replace(
-        "preset = \"gp225\"",
-        "urdf = \"../robots/gp225.urdf\"\nstiffness = [8.8525e5, 1.9915e6, 1.9944e6, 1.6663e5, 3.0243e5, 4.85e3]",
-    );
+    let urdf_job = std::fs::read_to_string(&job).unwrap().replace("preset = \"gp225\"", "urdf = \"../robots/gp225.urdf\"\nstiffness = [8.8525e5, 1.9915e6, 1.9944e6, 1.6663e5, 3.0243e5, 4.85e3]");
     let urdf_path = root().join("samples/jobs").join(format!("bracket-urdf-{}.toml", std::process::id()));
     std::fs::write(&urdf_path, urdf_job).unwrap();
     let out2 = scratch("bracket-urdf");
@@ -107,16 +104,14 @@ fn stiffness_command_prints_the_oracle() {
 fn bad_inputs_are_clear_errors_not_panics() {
     let dir = scratch("bad");
     let job = dir.join("job.toml");
-    std::fs::write(&job, "[[operation]]\nprogram = \"p.nc\"\naxial_depth_mm = 5\nradial_dept_mm = 1\nspindle_rpm = 9000\n")
-        .unwrap();
+    std::fs::write(&job, "[[operation]]\nprogram = \"p.nc\"\naxial_depth_mm = 5\nradial_dept_mm = 1\nspindle_rpm = 9000\n").unwrap();
     let o = robomach(&["simulate", job.to_str().unwrap()]);
     let (_, stderr) = text(&o);
     assert!(!o.status.success());
     assert!(stderr.contains("job.toml:4:1") && stderr.contains("radial_dept_mm"), "{stderr}");
     assert!(!stderr.contains("panicked"));
     // A bad program line: file:line:col of the G-code.
-    std::fs::write(&job, "[[operation]]\nprogram = \"p.nc\"\naxial_depth_mm = 5\nradial_depth_mm = 1\nspindle_rpm = 9000\n")
-        .unwrap();
+    std::fs::write(&job, "[[operation]]\nprogram = \"p.nc\"\naxial_depth_mm = 5\nradial_depth_mm = 1\nspindle_rpm = 9000\n").unwrap();
     std::fs::write(dir.join("p.nc"), "G21 G90\nG1 X10 Y5 F1000\nG1 X1 Y\n").unwrap();
     let o = robomach(&["simulate", job.to_str().unwrap()]);
     let (_, stderr) = text(&o);
@@ -136,11 +131,7 @@ fn excel_interchange_rows_are_simulated() {
     let dir = scratch("interchange");
     // Two rows at the data.md oracle pose: no force, then the Eq. 15 force in the base.
     let q = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
-    let t = InterchangeTable {
-        time: vec![0.0, 0.01],
-        q: vec![q, q],
-        force: vec![Vector3::zeros(), Vector3::new(-100.0, -100.0, 100.0)],
-    };
+    let t = InterchangeTable { time: vec![0.0, 0.01], q: vec![q, q], force: vec![Vector3::zeros(), Vector3::new(-100.0, -100.0, 100.0)] };
     write_interchange(&dir.join("process.xlsx"), &t, &["S", "L", "U", "R", "B", "T"]).unwrap();
     std::fs::write(dir.join("job.toml"), "[tool]\nlength_mm = 300\n[[operation]]\nprogram = \"process.xlsx\"\naxial_depth_mm = 5\nradial_depth_mm = 1\nspindle_rpm = 9000\n").unwrap();
     let o = robomach(&["simulate", dir.join("job.toml").to_str().unwrap(), "--out", dir.to_str().unwrap()]);
@@ -185,8 +176,7 @@ fn optimize_writes_setup_programs_and_a_before_after_table() {
     // The scheduled program is valid G-code for our own reader, with the same path.
     let g = std::fs::read_to_string(out.join("bracket-scheduled.nc")).unwrap();
     let files = vec![robomach_postproc::nc::SourceFile { name: "bracket-scheduled.nc".into(), path: None, text: g }];
-    let p = robomach_postproc::nc::NcDialect::parse(&robomach_postproc::nc::gcode_program::Gcode, files, &Default::default())
-        .unwrap();
+    let p = robomach_postproc::nc::NcDialect::parse(&robomach_postproc::nc::gcode_program::Gcode, files, &Default::default()).unwrap();
     assert!(p.motions.len() > 100);
     assert!(out.join("bracket-compensated.nc").exists() && out.join("bracket-scheduled-interchange.xlsx").exists());
     let mut wb: Xlsx<_> = open_workbook(out.join("bracket-optimize.xlsx")).unwrap();
@@ -197,15 +187,7 @@ fn optimize_writes_setup_programs_and_a_before_after_table() {
 #[test]
 fn stiffness_map_marks_unreachable_points() {
     let out = scratch("map");
-    let o = robomach(&[
-        "stiffness-map",
-        "--box-mm",
-        "-200,1400,-200,200,0,200",
-        "--spacing-mm",
-        "200",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = robomach(&["stiffness-map", "--box-mm", "-200,1400,-200,200,0,200", "--spacing-mm", "200", "--out", out.to_str().unwrap()]);
     let (stdout, stderr) = text(&o);
     assert!(o.status.success(), "{stdout}\n{stderr}");
     let rows = csv(&out.join("stiffness-map.csv"));
@@ -222,25 +204,10 @@ fn stiffness_map_marks_unreachable_points() {
 #[test]
 fn robot_programs_feed_the_digital_model() {
     let dir = scratch("robot-programs");
-    for (prog, stem) in [
-        ("inform/POCKET.JBI", "inform"),
-        ("fanuc/POCKET_FINISH.LS", "fanuc"),
-        ("apt/bracket-5axis.cl", "apt"),
-        ("rapid/PocketMill.mod", "rapid"),
-        ("krl/POCKET_MILL.src", "krl"),
-        ("gcode/blade-g93.nc", "gcode-g93"),
-        ("gcode/impeller-5axis.nc", "gcode-5axis"),
-    ] {
+    for (prog, stem) in [("inform/POCKET.JBI", "inform"), ("fanuc/POCKET_FINISH.LS", "fanuc"), ("apt/bracket-5axis.cl", "apt"), ("rapid/PocketMill.mod", "rapid"), ("krl/POCKET_MILL.src", "krl"), ("gcode/blade-g93.nc", "gcode-g93"), ("gcode/impeller-5axis.nc", "gcode-5axis")] {
         let job = dir.join(format!("{stem}.toml"));
         let program = root().join("samples").join(prog);
-        std::fs::write(
-            &job,
-            format!(
-                "[[operation]]\nprogram = \"{}\"\naxial_depth_mm = 5\nradial_depth_mm = 1\nspindle_rpm = 10000\n",
-                program.display()
-            ),
-        )
-        .unwrap();
+        std::fs::write(&job, format!("[[operation]]\nprogram = \"{}\"\naxial_depth_mm = 5\nradial_depth_mm = 1\nspindle_rpm = 10000\n", program.display())).unwrap();
         let o = robomach(&["simulate", job.to_str().unwrap(), "--out", dir.to_str().unwrap()]);
         assert!(o.status.success(), "{prog}: {:?}", text(&o));
         let rows = csv(&dir.join(format!("{stem}-deviation-points.csv")));

@@ -40,8 +40,7 @@ fn outputs_text(files: &[PathBuf]) -> String {
 pub fn demo(out: &Path, progress: bool) -> Result<String, String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: cannot create the output directory: {e}", out.display()))?;
     let program = out.join("demo-part.nc");
-    write_atomic_bytes(&program, demo_gcode(&TestPart::default(), 8.0).as_bytes())
-        .map_err(|e| format!("{}: {e}", program.display()))?;
+    write_atomic_bytes(&program, demo_gcode(&TestPart::default(), 8.0).as_bytes()).map_err(|e| format!("{}: {e}", program.display()))?;
     let job_path = out.join("demo-job.toml");
     let toml = demo_job_toml("demo-part.nc");
     write_atomic_bytes(&job_path, toml.as_bytes()).map_err(|e| format!("{}: {e}", job_path.display()))?;
@@ -71,11 +70,7 @@ pub fn parse_list<const N: usize>(what: &str, s: &str) -> Result<[f64; N], Strin
     }
     let mut out = [0.0; N];
     for (i, x) in v.iter().enumerate() {
-        out[i] = x
-            .parse::<f64>()
-            .ok()
-            .filter(|f| f.is_finite())
-            .ok_or_else(|| format!("{what}: \"{x}\" (item {}) is not a number", i + 1))?;
+        out[i] = x.parse::<f64>().ok().filter(|f| f.is_finite()).ok_or_else(|| format!("{what}: \"{x}\" (item {}) is not a number", i + 1))?;
     }
     Ok(out)
 }
@@ -169,14 +164,7 @@ pub fn optimize(job_path: &Path, out: Option<&Path>, progress: bool) -> Result<S
 }
 
 /// `robomach stiffness-map`: Eq. 15 maps on a grid above the table (table frame, mm).
-pub fn stiffness_map(
-    job: Option<&Path>,
-    box_mm: &str,
-    spacing_mm: f64,
-    best_spin: Option<usize>,
-    out: &Path,
-    progress: bool,
-) -> Result<String, String> {
+pub fn stiffness_map(job: Option<&Path>, box_mm: &str, spacing_mm: f64, best_spin: Option<usize>, out: &Path, progress: bool) -> Result<String, String> {
     use robomach::stiffness_map::{MapGrid, MapModel, MapSettings, MapStatus, best_over_spin, stiffness_map as map};
     let (robot, cell, path) = match job {
         Some(p) => {
@@ -185,26 +173,16 @@ pub fn stiffness_map(
         }
         None => {
             let table = robomach::cell::RotaryTable::level_at(1.9, 0.0, 0.65);
-            let cell = robomach::cell::Cell {
-                table,
-                placement: Default::default(),
-                tcp: robomach::cell::tcp_along_flange_z(0.3),
-                tool_spin: 0.0,
-            };
+            let cell = robomach::cell::Cell { table, placement: Default::default(), tcp: robomach::cell::tcp_along_flange_z(0.3), tool_spin: 0.0 };
             let home = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
             (Robot::gp225(), cell, robomach::quasi_static::PathSettings { home, ..Default::default() })
         }
     };
     let b = parse_list::<6>("--box-mm", box_mm)?;
-    let grid = MapGrid {
-        min: Vector3::new(b[0], b[2], b[4]) * 1e-3,
-        max: Vector3::new(b[1], b[3], b[5]) * 1e-3,
-        spacing: spacing_mm * 1e-3,
-    };
+    let grid = MapGrid { min: Vector3::new(b[0], b[2], b[4]) * 1e-3, max: Vector3::new(b[1], b[3], b[5]) * 1e-3, spacing: spacing_mm * 1e-3 };
     grid.validate().map_err(|e| format!("--box-mm/--spacing-mm: {e}"))?;
     let model = MapModel::new(&robot, &cell).map_err(|e| e.to_string())?;
-    let settings =
-        MapSettings { force: robomach::joint_compliance::EQ15_FORCE, limit_margin: path.limit_margin, home: path.home };
+    let settings = MapSettings { force: robomach::joint_compliance::EQ15_FORCE, limit_margin: path.limit_margin, home: path.home };
     let bar = crate::progress::DelayedProgress::new("map", grid.len(), progress);
     let t0 = std::time::Instant::now();
     let points = match best_spin {
@@ -235,15 +213,7 @@ pub fn stiffness_map(
         seconds
     );
     if !ok.is_empty() {
-        t.push_str(&format!(
-            "  K_x {:.1} .. {:.1}, K_y {:.1} .. {:.1}, K_z {:.1} .. {:.1} N/mm\n",
-            min(0),
-            max(0),
-            min(1),
-            max(1),
-            min(2),
-            max(2)
-        ));
+        t.push_str(&format!("  K_x {:.1} .. {:.1}, K_y {:.1} .. {:.1}, K_z {:.1} .. {:.1} N/mm\n", min(0), max(0), min(1), max(1), min(2), max(2)));
     }
     t.push_str(&outputs_text(&files));
     Ok(t)

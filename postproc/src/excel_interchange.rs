@@ -87,7 +87,11 @@ impl InterchangeTable {
                 return Err(format!("sample {i} holds a non-finite value"));
             }
             if i > 0 && self.time[i] < self.time[i - 1] {
-                return Err(format!("time decreases at sample {i}: {} s after {} s", self.time[i], self.time[i - 1]));
+                return Err(format!(
+                    "time decreases at sample {i}: {} s after {} s",
+                    self.time[i],
+                    self.time[i - 1]
+                ));
             }
         }
         Ok(())
@@ -101,7 +105,18 @@ impl InterchangeTable {
 /// Header texts as written for `joint_names`.
 pub fn interchange_headers(joint_names: &[&str; 6]) -> [String; 10] {
     let j = |i: usize| format!("{} [deg]", joint_names[i]);
-    ["time [s]".to_string(), j(0), j(1), j(2), j(3), j(4), j(5), "Fx [N]".to_string(), "Fy [N]".to_string(), "Fz [N]".to_string()]
+    [
+        "time [s]".to_string(),
+        j(0),
+        j(1),
+        j(2),
+        j(3),
+        j(4),
+        j(5),
+        "Fx [N]".to_string(),
+        "Fy [N]".to_string(),
+        "Fz [N]".to_string(),
+    ]
 }
 
 fn check_joint_names(joint_names: &[&str; 6]) -> Result<(), String> {
@@ -111,7 +126,9 @@ fn check_joint_names(joint_names: &[&str; 6]) -> Result<(), String> {
             return Err(format!("joint name {} is empty", i + 1));
         }
         if name.contains(['[', ']', '(', ')']) {
-            return Err(format!("joint name `{name}` must not contain brackets or parentheses"));
+            return Err(format!(
+                "joint name `{name}` must not contain brackets or parentheses"
+            ));
         }
         if joint_names[..i].iter().any(|other| normalize(other) == n) {
             return Err(format!("joint name `{name}` is used twice"));
@@ -122,7 +139,11 @@ fn check_joint_names(joint_names: &[&str; 6]) -> Result<(), String> {
 
 /// Writes `t` as the interchange workbook at `path` (atomically): sheet `process`, header row
 /// from [`interchange_headers`], angles in degrees, forces in newtons.
-pub fn write_interchange(path: &Path, t: &InterchangeTable, joint_names: &[&str; 6]) -> Result<(), OutputError> {
+pub fn write_interchange(
+    path: &Path,
+    t: &InterchangeTable,
+    joint_names: &[&str; 6],
+) -> Result<(), OutputError> {
     write_interchange_with_sheets(path, t, joint_names, &|_| Ok(()))
 }
 
@@ -139,7 +160,10 @@ pub fn write_interchange_with_sheets(
     if t.len() > MAX_DATA_ROWS {
         return Err(OutputError::invalid(
             path,
-            format!("{} samples do not fit one sheet (at most {MAX_DATA_ROWS} rows)", t.len()),
+            format!(
+                "{} samples do not fit one sheet (at most {MAX_DATA_ROWS} rows)",
+                t.len()
+            ),
         ));
     }
     let mut workbook = Workbook::new();
@@ -148,7 +172,11 @@ pub fn write_interchange_with_sheets(
     save_workbook_atomic(path, &mut workbook)
 }
 
-fn build_interchange(workbook: &mut Workbook, t: &InterchangeTable, joint_names: &[&str; 6]) -> Result<(), XlsxError> {
+fn build_interchange(
+    workbook: &mut Workbook,
+    t: &InterchangeTable,
+    joint_names: &[&str; 6],
+) -> Result<(), XlsxError> {
     let bold = Format::new().set_bold();
     let sheet = workbook.add_worksheet_with_constant_memory()?;
     sheet.set_name(SHEET_NAME)?;
@@ -273,7 +301,10 @@ enum Unit {
 
 /// Lower-case, without spaces, `_`, `-`, `.`.
 fn normalize(s: &str) -> String {
-    s.chars().filter(|c| !c.is_whitespace() && !matches!(c, '_' | '-' | '.')).flat_map(char::to_lowercase).collect()
+    s.chars()
+        .filter(|c| !c.is_whitespace() && !matches!(c, '_' | '-' | '.'))
+        .flat_map(char::to_lowercase)
+        .collect()
 }
 
 /// Splits `name [unit]` / `name (unit)` into the name and the unit (None when absent/empty).
@@ -314,8 +345,17 @@ fn candidate_roles(name: &str, joint_names: &[&str; 6]) -> Vec<Role> {
     }
     for j in 0..6 {
         let k = j + 1;
-        let generic = [format!("q{k}"), format!("a{k}"), format!("j{k}"), format!("axis{k}"), format!("joint{k}")];
-        if normalize(joint_names[j]) == n || normalize(DEFAULT_JOINT_NAMES[j]) == n || generic.contains(&n) {
+        let generic = [
+            format!("q{k}"),
+            format!("a{k}"),
+            format!("j{k}"),
+            format!("axis{k}"),
+            format!("joint{k}"),
+        ];
+        if normalize(joint_names[j]) == n
+            || normalize(DEFAULT_JOINT_NAMES[j]) == n
+            || generic.contains(&n)
+        {
             roles.push(Role::Joint(j));
         }
     }
@@ -329,7 +369,12 @@ fn candidate_roles(name: &str, joint_names: &[&str; 6]) -> Vec<Role> {
 }
 
 fn unit_fits(role: Role, unit: Unit) -> bool {
-    matches!((role, unit), (Role::Time, Unit::Time(_)) | (Role::Joint(_), Unit::Angle(_)) | (Role::Force(_), Unit::Force(_)))
+    matches!(
+        (role, unit),
+        (Role::Time, Unit::Time(_))
+            | (Role::Joint(_), Unit::Angle(_))
+            | (Role::Force(_), Unit::Force(_))
+    )
 }
 
 fn unit_hint(role: Role) -> &'static str {
@@ -376,14 +421,23 @@ struct SheetView<'a> {
 
 impl SheetView<'_> {
     fn a1(&self, row: usize, col: usize) -> String {
-        format!("{}{}", column_letters(self.col0.saturating_add(col as u32)), self.row0 as u64 + row as u64 + 1)
+        format!(
+            "{}{}",
+            column_letters(self.col0.saturating_add(col as u32)),
+            self.row0 as u64 + row as u64 + 1
+        )
     }
     fn cell_ref(&self, row: usize, col: usize) -> String {
         format!("{}!{}", sheet_ref(self.sheet), self.a1(row, col))
     }
     fn row_ref(&self, row: usize) -> String {
         let last = self.range.width().saturating_sub(1);
-        format!("{}!{}:{}", sheet_ref(self.sheet), self.a1(row, 0), self.a1(row, last))
+        format!(
+            "{}!{}:{}",
+            sheet_ref(self.sheet),
+            self.a1(row, 0),
+            self.a1(row, last)
+        )
     }
     fn get(&self, row: usize, col: usize) -> &Data {
         self.range.get((row, col)).unwrap_or(&Data::Empty)
@@ -409,7 +463,10 @@ pub fn read_interchange(path: &Path) -> Result<InterchangeTable, InterchangeErro
 }
 
 /// As [`read_interchange`], also recognising `joint_names` as joint headers.
-pub fn read_interchange_with_names(path: &Path, joint_names: &[&str; 6]) -> Result<InterchangeTable, InterchangeError> {
+pub fn read_interchange_with_names(
+    path: &Path,
+    joint_names: &[&str; 6],
+) -> Result<InterchangeTable, InterchangeError> {
     let err = |sheet: Option<&str>, cell: Option<String>, kind, message: String| InterchangeError {
         path: path.to_path_buf(),
         sheet: sheet.map(str::to_string),
@@ -417,18 +474,36 @@ pub fn read_interchange_with_names(path: &Path, joint_names: &[&str; 6]) -> Resu
         kind,
         message,
     };
-    let mut workbook = open_workbook_auto(path)
-        .map_err(|e| err(None, None, InterchangeErrorKind::Open, format!("cannot open the workbook: {e}")))?;
+    let mut workbook = open_workbook_auto(path).map_err(|e| {
+        err(
+            None,
+            None,
+            InterchangeErrorKind::Open,
+            format!("cannot open the workbook: {e}"),
+        )
+    })?;
     let names = workbook.sheet_names();
     let sheet = names
         .iter()
         .find(|n| n.trim().eq_ignore_ascii_case(SHEET_NAME))
         .or_else(|| names.first())
         .cloned()
-        .ok_or_else(|| err(None, None, InterchangeErrorKind::Sheet, "the workbook has no sheet".to_string()))?;
-    let range = workbook
-        .worksheet_range(&sheet)
-        .map_err(|e| err(Some(&sheet), None, InterchangeErrorKind::Sheet, format!("cannot read the sheet: {e}")))?;
+        .ok_or_else(|| {
+            err(
+                None,
+                None,
+                InterchangeErrorKind::Sheet,
+                "the workbook has no sheet".to_string(),
+            )
+        })?;
+    let range = workbook.worksheet_range(&sheet).map_err(|e| {
+        err(
+            Some(&sheet),
+            None,
+            InterchangeErrorKind::Sheet,
+            format!("cannot read the sheet: {e}"),
+        )
+    })?;
     parse_sheet(path, &sheet, &range, joint_names)
 }
 
@@ -439,7 +514,12 @@ fn parse_sheet(
     joint_names: &[&str; 6],
 ) -> Result<InterchangeTable, InterchangeError> {
     let (row0, col0) = range.start().unwrap_or((0, 0));
-    let view = SheetView { sheet, range, row0, col0 };
+    let view = SheetView {
+        sheet,
+        range,
+        row0,
+        col0,
+    };
     let err = |cell: Option<String>, kind, message: String| InterchangeError {
         path: path.to_path_buf(),
         sheet: Some(sheet.to_string()),
@@ -487,7 +567,11 @@ fn parse_sheet(
         let unit = unit_text.and_then(parse_unit);
         if roles.is_empty() {
             if let Some(Unit::Angle(f)) = unit {
-                angle_unclaimed.push(Column { col: c, header: text.trim().to_string(), factor: f });
+                angle_unclaimed.push(Column {
+                    col: c,
+                    header: text.trim().to_string(),
+                    factor: f,
+                });
             }
             continue;
         }
@@ -504,7 +588,10 @@ fn parse_sheet(
                 format!(
                     "header `{}` {what}: write the unit in brackets, e.g. `{name} {}`; expected {}",
                     text.trim(),
-                    hints.first().map(|h| h.split(' ').next().unwrap_or("")).unwrap_or(""),
+                    hints
+                        .first()
+                        .map(|h| h.split(' ').next().unwrap_or(""))
+                        .unwrap_or(""),
                     hints.join(" or ")
                 ),
             ));
@@ -524,7 +611,11 @@ fn parse_sheet(
         let factor = match unit {
             Unit::Time(f) | Unit::Angle(f) | Unit::Force(f) => f,
         };
-        let column = Column { col: c, header: text.trim().to_string(), factor };
+        let column = Column {
+            col: c,
+            header: text.trim().to_string(),
+            factor,
+        };
         let slot = match role {
             Role::Time => &mut time,
             Role::Joint(j) => &mut joints[j],
@@ -556,7 +647,10 @@ fn parse_sheet(
         err(
             Some(view.row_ref(header_row)),
             InterchangeErrorKind::MissingColumn,
-            format!("the header row has no column for {}", role.describe(joint_names)),
+            format!(
+                "the header row has no column for {}",
+                role.describe(joint_names)
+            ),
         )
     };
     let time = time.ok_or_else(|| missing(Role::Time))?;
@@ -575,7 +669,9 @@ fn parse_sheet(
 
     // Data rows: up to the last row with any value in a required column.
     let first = header_row + 1;
-    let last = (first..height).rev().find(|&r| all.iter().any(|c| !is_blank(view.get(r, c.col))));
+    let last = (first..height)
+        .rev()
+        .find(|&r| all.iter().any(|c| !is_blank(view.get(r, c.col))));
     let Some(last) = last else {
         return Err(err(
             Some(view.row_ref(header_row)),
@@ -585,14 +681,22 @@ fn parse_sheet(
     };
 
     let n = last + 1 - first;
-    let mut table = InterchangeTable { time: Vec::with_capacity(n), q: Vec::with_capacity(n), force: Vec::with_capacity(n) };
+    let mut table = InterchangeTable {
+        time: Vec::with_capacity(n),
+        q: Vec::with_capacity(n),
+        force: Vec::with_capacity(n),
+    };
     let value = |r: usize, c: &Column| -> Result<f64, InterchangeError> {
         let cell = view.get(r, c.col);
         match number(cell) {
             Ok(v) => Ok(v * c.factor),
             Err(found) => Err(err(
                 Some(view.cell_ref(r, c.col)),
-                if is_blank(cell) { InterchangeErrorKind::EmptyCell } else { InterchangeErrorKind::NotANumber },
+                if is_blank(cell) {
+                    InterchangeErrorKind::EmptyCell
+                } else {
+                    InterchangeErrorKind::NotANumber
+                },
                 format!("expected a number for column `{}`, found {found}", c.header),
             )),
         }
@@ -648,7 +752,11 @@ fn number(cell: &Data) -> Result<f64, String> {
         Data::DurationIso(s) => return Err(format!("a duration \"{s}\"")),
         Data::Error(e) => return Err(format!("the error value {e}")),
     };
-    if v.is_finite() { Ok(v) } else { Err(format!("the non-finite value {v}")) }
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("the non-finite value {v}"))
+    }
 }
 
 #[cfg(test)]
@@ -671,7 +779,8 @@ mod tests {
                 std::f64::consts::FRAC_PI_3 * (s * 0.1).sin(),
                 2.0e-7 * s,
             ));
-            t.force.push(Vector3::new(120.5 + s, -33.25 * s, 1e-3 * s - 80.0));
+            t.force
+                .push(Vector3::new(120.5 + s, -33.25 * s, 1e-3 * s - 80.0));
         }
         t
     }
@@ -697,10 +806,15 @@ mod tests {
         let mut wb = open_workbook_auto(&path).unwrap();
         assert_eq!(wb.sheet_names(), vec!["process".to_string()]);
         let r = wb.worksheet_range("process").unwrap();
-        let headers: Vec<String> = (0..10).map(|c| r.get((0, c)).unwrap().to_string()).collect();
+        let headers: Vec<String> = (0..10)
+            .map(|c| r.get((0, c)).unwrap().to_string())
+            .collect();
         assert_eq!(
             headers,
-            ["time [s]", "S [deg]", "L [deg]", "U [deg]", "R [deg]", "B [deg]", "T [deg]", "Fx [N]", "Fy [N]", "Fz [N]"]
+            [
+                "time [s]", "S [deg]", "L [deg]", "U [deg]", "R [deg]", "B [deg]", "T [deg]",
+                "Fx [N]", "Fy [N]", "Fz [N]"
+            ]
         );
         match r.get((1, 1)) {
             Some(Data::Float(v)) => assert_relative_eq!(*v, 0.1f64.to_degrees(), epsilon = 1e-12),
@@ -717,7 +831,10 @@ mod tests {
         let names = ["Base", "Shoulder", "Elbow", "Wrist1", "Wrist2", "Flange"];
         write_interchange(&path, &t, &names).unwrap();
         // Positional fallback without the names, and by name with them.
-        for back in [read_interchange(&path).unwrap(), read_interchange_with_names(&path, &names).unwrap()] {
+        for back in [
+            read_interchange(&path).unwrap(),
+            read_interchange_with_names(&path, &names).unwrap(),
+        ] {
             for i in 0..t.len() {
                 assert_relative_eq!(back.q[i], t.q[i], epsilon = 1e-12);
             }
@@ -752,11 +869,16 @@ mod tests {
         let notes_first = sheet.eq_ignore_ascii_case("process");
         let mut wb = Workbook::new();
         if notes_first {
-            wb.add_worksheet().set_name("notes").unwrap().write_string(0, 0, "ignore me").unwrap();
+            wb.add_worksheet()
+                .set_name("notes")
+                .unwrap()
+                .write_string(0, 0, "ignore me")
+                .unwrap();
         }
         let ws = wb.add_worksheet();
         ws.set_name(sheet).unwrap();
-        ws.write_string(0, 0, "Process 7 exported from CAM").unwrap();
+        ws.write_string(0, 0, "Process 7 exported from CAM")
+            .unwrap();
         for (c, h) in headers.iter().enumerate() {
             ws.write_string(2, c as u16, *h).unwrap();
         }
@@ -772,7 +894,11 @@ mod tests {
             }
         }
         if !notes_first {
-            wb.add_worksheet().set_name("notes").unwrap().write_string(0, 0, "ignore me").unwrap();
+            wb.add_worksheet()
+                .set_name("notes")
+                .unwrap()
+                .write_string(0, 0, "ignore me")
+                .unwrap();
         }
         wb.save(path).unwrap();
     }
@@ -782,8 +908,8 @@ mod tests {
     }
 
     const USER_HEADERS: [&str; 11] = [
-        "Time (s)", "J1 [rad]", "J2 [rad]", "J3 [rad]", "J4 [rad]", "J5 [rad]", "J6 [rad]", "comment", "Fx [kN]", "Fy [kN]",
-        "Fz [kN]",
+        "Time (s)", "J1 [rad]", "J2 [rad]", "J3 [rad]", "J4 [rad]", "J5 [rad]", "J6 [rad]",
+        "comment", "Fx [kN]", "Fy [kN]", "Fz [kN]",
     ];
 
     #[test]
@@ -804,15 +930,44 @@ mod tests {
         let t = read_interchange(&path).unwrap();
         assert_eq!(t.len(), 3);
         assert_eq!(t.time, vec![0.0, 0.5, 0.5]);
-        assert_relative_eq!(t.q[1], Joints::new(1.1, 1.2, 1.3, 1.4, 1.5, 1.6), epsilon = 1e-15);
+        assert_relative_eq!(
+            t.q[1],
+            Joints::new(1.1, 1.2, 1.3, 1.4, 1.5, 1.6),
+            epsilon = 1e-15
+        );
         assert_relative_eq!(t.q[2][2], 2.5, epsilon = 1e-15);
-        assert_relative_eq!(t.force[0], Vector3::new(100.0, -200.0, 350.0), epsilon = 1e-9);
-        assert_relative_eq!(t.force[1], Vector3::new(1000.0, 2000.0, 3000.0), epsilon = 1e-9);
+        assert_relative_eq!(
+            t.force[0],
+            Vector3::new(100.0, -200.0, 350.0),
+            epsilon = 1e-9
+        );
+        assert_relative_eq!(
+            t.force[1],
+            Vector3::new(1000.0, 2000.0, 3000.0),
+            epsilon = 1e-9
+        );
 
         // Other spellings: t [ms], q1..q6 [deg], F_x (N); "T" with an angle unit is joint 6.
-        let headers =
-            ["t [ms]", "q1 [deg]", "q2 [deg]", "q3 [deg]", "q4 [deg]", "q5 [deg]", "T (deg)", "F_x (N)", "Force Y [N]", "fz [n]"];
-        write_user_book(&path, "Sheet1", &headers, &[num_row(&[1500.0, 90.0, 0.0, 0.0, 0.0, 0.0, 180.0, 1.0, 2.0, 3.0])]);
+        let headers = [
+            "t [ms]",
+            "q1 [deg]",
+            "q2 [deg]",
+            "q3 [deg]",
+            "q4 [deg]",
+            "q5 [deg]",
+            "T (deg)",
+            "F_x (N)",
+            "Force Y [N]",
+            "fz [n]",
+        ];
+        write_user_book(
+            &path,
+            "Sheet1",
+            &headers,
+            &[num_row(&[
+                1500.0, 90.0, 0.0, 0.0, 0.0, 0.0, 180.0, 1.0, 2.0, 3.0,
+            ])],
+        );
         let t = read_interchange(&path).unwrap();
         assert_relative_eq!(t.time[0], 1.5, epsilon = 1e-15);
         assert_relative_eq!(t.q[0][0], std::f64::consts::FRAC_PI_2, epsilon = 1e-15);
@@ -873,21 +1028,30 @@ mod tests {
         rows[1][9] = None;
         write_user_book(&path, "process", &USER_HEADERS, &rows);
         let e = read_interchange(&path).unwrap_err();
-        assert_eq!((e.kind, e.cell.as_deref()), (InterchangeErrorKind::EmptyCell, Some("process!J5")));
+        assert_eq!(
+            (e.kind, e.cell.as_deref()),
+            (InterchangeErrorKind::EmptyCell, Some("process!J5"))
+        );
 
         // A whole blank row in the middle is an error too.
         let mut rows = base();
         rows[2] = vec![None; 11];
         write_user_book(&path, "process", &USER_HEADERS, &rows);
         let e = read_interchange(&path).unwrap_err();
-        assert_eq!((e.kind, e.cell.as_deref()), (InterchangeErrorKind::EmptyCell, Some("process!A6")));
+        assert_eq!(
+            (e.kind, e.cell.as_deref()),
+            (InterchangeErrorKind::EmptyCell, Some("process!A6"))
+        );
 
         // Decreasing time.
         let mut rows = base();
         rows[3][0] = Some(Data::Float(1.5));
         write_user_book(&path, "process", &USER_HEADERS, &rows);
         let e = read_interchange(&path).unwrap_err();
-        assert_eq!((e.kind, e.cell.as_deref()), (InterchangeErrorKind::DecreasingTime, Some("process!A7")));
+        assert_eq!(
+            (e.kind, e.cell.as_deref()),
+            (InterchangeErrorKind::DecreasingTime, Some("process!A7"))
+        );
         assert!(e.to_string().contains("increasing"), "{e}");
 
         // A boolean is not a number.
@@ -895,14 +1059,20 @@ mod tests {
         rows[0][1] = Some(Data::Bool(true));
         write_user_book(&path, "process", &USER_HEADERS, &rows);
         let e = read_interchange(&path).unwrap_err();
-        assert_eq!((e.kind, e.cell.as_deref()), (InterchangeErrorKind::NotANumber, Some("process!B4")));
+        assert_eq!(
+            (e.kind, e.cell.as_deref()),
+            (InterchangeErrorKind::NotANumber, Some("process!B4"))
+        );
 
         // A joint header without unit.
         let mut headers = USER_HEADERS;
         headers[4] = "J4";
         write_user_book(&path, "process", &headers, &base());
         let e = read_interchange(&path).unwrap_err();
-        assert_eq!((e.kind, e.cell.as_deref()), (InterchangeErrorKind::Unit, Some("process!E3")));
+        assert_eq!(
+            (e.kind, e.cell.as_deref()),
+            (InterchangeErrorKind::Unit, Some("process!E3"))
+        );
         assert!(e.to_string().contains("[deg] or [rad]"), "{e}");
 
         // A force in degrees.
@@ -910,14 +1080,20 @@ mod tests {
         headers[8] = "Fx [deg]";
         write_user_book(&path, "process", &headers, &base());
         let e = read_interchange(&path).unwrap_err();
-        assert_eq!((e.kind, e.cell.as_deref()), (InterchangeErrorKind::Unit, Some("process!I3")));
+        assert_eq!(
+            (e.kind, e.cell.as_deref()),
+            (InterchangeErrorKind::Unit, Some("process!I3"))
+        );
 
         // Duplicate column.
         let mut headers = USER_HEADERS;
         headers[7] = "q1 [deg]";
         write_user_book(&path, "process", &headers, &base());
         let e = read_interchange(&path).unwrap_err();
-        assert_eq!((e.kind, e.cell.as_deref()), (InterchangeErrorKind::DuplicateColumn, Some("process!H3")));
+        assert_eq!(
+            (e.kind, e.cell.as_deref()),
+            (InterchangeErrorKind::DuplicateColumn, Some("process!H3"))
+        );
 
         // No data below the header.
         write_user_book(&path, "process", &USER_HEADERS, &[]);
@@ -931,7 +1107,10 @@ mod tests {
 
         // Not a workbook / missing file.
         std::fs::write(&path, b"not a zip").unwrap();
-        assert_eq!(read_interchange(&path).unwrap_err().kind, InterchangeErrorKind::Open);
+        assert_eq!(
+            read_interchange(&path).unwrap_err().kind,
+            InterchangeErrorKind::Open
+        );
         let e = read_interchange(&dir.join("absent.xlsx")).unwrap_err();
         assert_eq!(e.kind, InterchangeErrorKind::Open);
         assert!(e.to_string().contains("absent.xlsx"), "{e}");

@@ -7,11 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(
-    name = "robomach",
-    version,
-    about = "Digital-Model of a machining robot: predicts the tool deviation along a CAM toolpath from joint compliance and milling forces"
-)]
+#[command(name = "robomach", version, about = "Digital-Model of a machining robot: predicts the tool deviation along a CAM toolpath from joint compliance and milling forces")]
 struct Args {
     /// Do not draw progress bars.
     #[arg(long, global = true)]
@@ -102,9 +98,7 @@ fn main() -> ExitCode {
         Command::Simulate { job, out } => cli::simulate(&job, out.as_deref(), !args.quiet),
         Command::Stiffness { job, q_deg, force_n } => cli::stiffness(job.as_deref(), &q_deg, &force_n),
         Command::Optimize { job, out } => cli::optimize(&job, out.as_deref(), !args.quiet),
-        Command::StiffnessMap { job, box_mm, spacing_mm, best_spin, out } => {
-            cli::stiffness_map(job.as_deref(), &box_mm, spacing_mm, best_spin, &out, !args.quiet)
-        }
+        Command::StiffnessMap { job, box_mm, spacing_mm, best_spin, out } => cli::stiffness_map(job.as_deref(), &box_mm, spacing_mm, best_spin, &out, !args.quiet),
         Command::ExportExcel { program, job, out, operation } => cli::export_excel(&program, &job, out.as_deref(), operation),
         Command::Materials => cli::materials(),
     };
@@ -115,11 +109,7 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             // Reader diagnostics carry their own "error:" label (file:line:col: error: ...).
-            if e.contains(": error:") {
-                eprintln!("{e}")
-            } else {
-                eprintln!("error: {e}")
-            }
+            if e.contains(": error:") { eprintln!("{e}") } else { eprintln!("error: {e}") }
             ExitCode::FAILURE
         }
     }

@@ -58,10 +58,7 @@ pub struct Optimization {
 }
 
 fn plan(job: &Job, name: &str, cell: Cell, toolpath: &JobToolpath, feed: Vec<f64>) -> Result<Plan, RunError> {
-    let scheduled = JobToolpath {
-        points: toolpath.points.iter().zip(&feed).map(|(p, &f)| ClPoint { feed: f, ..*p }).collect(),
-        ..toolpath.clone()
-    };
+    let scheduled = JobToolpath { points: toolpath.points.iter().zip(&feed).map(|(p, &f)| ClPoint { feed: f, ..*p }).collect(), ..toolpath.clone() };
     let simulation = simulate_toolpath(job, &cell, &scheduled, false)?;
     let summary = summarize(&simulation.points, job.optimize.upper, job.tolerance_metric);
     let process_time = process_time(&toolpath.points, &feed);
@@ -77,9 +74,7 @@ pub fn optimize(job: &Job, show_progress: bool) -> Result<Optimization, RunError
     let toolpath = build_toolpath(job)?;
     let mut notes = toolpath.warnings.clone();
     if !toolpath.joint_series.is_empty() {
-        notes.push(
-            "Excel-interchange operations have fixed joint angles: they are predicted but not re-placed or scheduled.".into(),
-        );
+        notes.push("Excel-interchange operations have fixed joint angles: they are predicted but not re-placed or scheduled.".into());
     }
     let points = toolpath.points.clone();
     if points.is_empty() {
@@ -89,14 +84,7 @@ pub fn optimize(job: &Job, show_progress: bool) -> Result<Optimization, RunError
     let initial = plan(job, "initial", job.cell, &toolpath, nominal.clone())?;
     let s = &job.optimize;
     let objective = if s.objective_max { Objective::Max } else { Objective::Mean };
-    let problem = PlacementProblem {
-        robot: &job.robot,
-        cell: &job.cell,
-        points: &points,
-        operations: &toolpath.operations,
-        path: &job.path,
-        metric: job.tolerance_metric,
-    };
+    let problem = PlacementProblem { robot: &job.robot, cell: &job.cell, points: &points, operations: &toolpath.operations, path: &job.path, metric: job.tolerance_metric };
     let modes: Vec<Option<MillingMode>> = job.operations.iter().map(|o| Some(o.engagement.mode)).collect();
     let mode = |i: usize| modes.get(i).copied().flatten();
     let err = |e: robomach::robot::RobotError| RunError(format!("robot model: {e}"));
@@ -130,8 +118,7 @@ pub fn optimize(job: &Job, show_progress: bool) -> Result<Optimization, RunError
     if let Some(e) = &published_eval {
         starts.push(e.candidate);
     }
-    let ours_eval =
-        optimize_placement(&problem, &s.bounds, objective, s.coarse, &starts, &|d, t| bar.update(d, t)).map_err(err)?;
+    let ours_eval = optimize_placement(&problem, &s.bounds, objective, s.coarse, &starts, &|d, t| bar.update(d, t)).map_err(err)?;
     bar.finish();
     let Some(ours_eval) = ours_eval else {
         return Err(RunError(format!(
@@ -143,13 +130,10 @@ pub fn optimize(job: &Job, show_progress: bool) -> Result<Optimization, RunError
     let model = DeviationModel::new(&job.robot, &cell).map_err(err)?;
     let poses = poses_along_path(&model, &points, &job.path);
     let max_speed: [f64; 6] = std::array::from_fn(|i| job.robot.joints[i].max_speed);
-    let sched =
-        linear_schedule(&model, &points, &poses, &toolpath.operations, s.upper, job.tolerance_metric, &limits, &max_speed);
+    let sched = linear_schedule(&model, &points, &poses, &toolpath.operations, s.upper, job.tolerance_metric, &limits, &max_speed);
     let infeasible = sched.limited_by.iter().filter(|l| **l == robomach::feed_schedule::FeedLimit::ToolMinimum).count();
     if infeasible > 0 {
-        notes.push(format!(
-            "{infeasible} points stay above the tolerance even at the tool's minimum feed: the depths of cut must change there."
-        ));
+        notes.push(format!("{infeasible} points stay above the tolerance even at the tool's minimum feed: the depths of cut must change there."));
     }
     let ours = plan(job, "robomach (model placement, linear schedule)", cell, &toolpath, sched.feed.clone())?;
     let compensation = if s.compensate {
@@ -176,10 +160,7 @@ fn table_rows() -> Vec<TableRow> {
         ("mean deviation Y", "mm", |p| p.summary.base.mean_abs.y * 1e3),
         ("mean deviation Z", "mm", |p| p.summary.base.mean_abs.z * 1e3),
         ("max |d| (period mean)", "mm", |p| p.summary.base.max_norm * 1e3),
-        ("max |d| (period peak)", "mm", |p| {
-            p.simulation.points.iter().filter(|d| d.cutting).map(|d| d.peak_norm).filter(|v| v.is_finite()).fold(0.0, f64::max)
-                * 1e3
-        }),
+        ("max |d| (period peak)", "mm", |p| p.simulation.points.iter().filter(|d| d.cutting).map(|d| d.peak_norm).filter(|v| v.is_finite()).fold(0.0, f64::max) * 1e3),
         ("mean |d| (period mean)", "mm", |p| p.summary.base.mean_norm * 1e3),
     ]
 }
@@ -201,8 +182,7 @@ fn plans(o: &Optimization) -> Vec<&Plan> {
 /// The before/after table as text (what the CLI prints).
 pub fn before_after_text(o: &Optimization) -> String {
     let mut t = String::new();
-    let _ =
-        writeln!(t, "{:<36} {:>12}  {:>12} {:>8}  {:>12} {:>8}", "", "initial", "published", "impr. %", "robomach", "impr. %");
+    let _ = writeln!(t, "{:<36} {:>12}  {:>12} {:>8}  {:>12} {:>8}", "", "initial", "published", "impr. %", "robomach", "impr. %");
     for (name, unit, f) in table_rows() {
         let label = if unit.is_empty() { name.to_string() } else { format!("{name} [{unit}]") };
         let i = f(&o.initial);
@@ -223,13 +203,7 @@ pub fn before_after_text(o: &Optimization) -> String {
         );
     }
     if let Some(c) = &o.compensation {
-        let _ = writeln!(
-            t,
-            "compensation: {} iterations, converged {}, max residual {:.6} mm",
-            c.iterations,
-            c.converged,
-            c.max_residual() * 1e3
-        );
+        let _ = writeln!(t, "compensation: {} iterations, converged {}, max residual {:.6} mm", c.iterations, c.converged, c.max_residual() * 1e3);
     }
     for n in &o.notes {
         let _ = writeln!(t, "note: {n}");
@@ -243,15 +217,12 @@ pub fn toolpath_gcode(title: &str, points: &[ClPoint], feed: &[f64]) -> String {
     let mut g = String::with_capacity(points.len() * 40);
     let _ = writeln!(g, "%");
     // G-code comments do not nest: keep the title's own parentheses out of the comment.
-    let title: String = title
-        .chars()
-        .map(|c| match c {
-            '(' => '[',
-            ')' => ']',
-            c if c.is_control() => ' ',
-            c => c,
-        })
-        .collect();
+    let title: String = title.chars().map(|c| match c {
+        '(' => '[',
+        ')' => ']',
+        c if c.is_control() => ' ',
+        c => c,
+    }).collect();
     let _ = writeln!(g, "({title})");
     let _ = writeln!(g, "(written by robomach: one block per toolpath point, part frame, mm, feeds mm/min)");
     let _ = writeln!(g, "G21 G90 G94 G17");
@@ -290,10 +261,7 @@ pub fn write_optimize_outputs(job: &Job, o: &Optimization, dir: &Path, stem: &st
     let mut csv = String::from("quantity,unit,initial,published,published improvement %,robomach,robomach improvement %\n");
     for (name, unit, f) in table_rows() {
         let i = f(&o.initial);
-        let (pv, pi) = o
-            .published
-            .as_ref()
-            .map_or((String::new(), String::new()), |p| (format!("{:.6}", f(p)), format!("{:.2}", improvement(i, f(p)))));
+        let (pv, pi) = o.published.as_ref().map_or((String::new(), String::new()), |p| (format!("{:.6}", f(p)), format!("{:.2}", improvement(i, f(p)))));
         let _ = writeln!(csv, "{name},{unit},{i:.6},{pv},{pi},{:.6},{:.2}", f(&o.ours), improvement(i, f(&o.ours)));
     }
     let p = dir.join(format!("{stem}-before-after.csv"));
@@ -315,21 +283,13 @@ pub fn write_optimize_outputs(job: &Job, o: &Optimization, dir: &Path, stem: &st
     files.push(p);
     // Scheduled (and compensated) programs: G-code fallback, and the Excel interchange.
     let p = dir.join(format!("{stem}-scheduled.nc"));
-    write_atomic_bytes(
-        &p,
-        toolpath_gcode(&format!("{}: feed-scheduled by robomach", job.title), &o.points, &o.ours.feed).as_bytes(),
-    )
-    .map_err(|e| io(&p, e))?;
+    write_atomic_bytes(&p, toolpath_gcode(&format!("{}: feed-scheduled by robomach", job.title), &o.points, &o.ours.feed).as_bytes()).map_err(|e| io(&p, e))?;
     files.push(p);
     if let Some(c) = &o.compensation {
         let p = dir.join(format!("{stem}-compensated.nc"));
         let feeds: Vec<f64> = c.points.iter().map(|p| p.feed).collect();
-        write_atomic_bytes(
-            &p,
-            toolpath_gcode(&format!("{}: feed-scheduled and deflection-compensated by robomach", job.title), &c.points, &feeds)
-                .as_bytes(),
-        )
-        .map_err(|e| io(&p, e))?;
+        write_atomic_bytes(&p, toolpath_gcode(&format!("{}: feed-scheduled and deflection-compensated by robomach", job.title), &c.points, &feeds).as_bytes())
+            .map_err(|e| io(&p, e))?;
         files.push(p);
     }
     let p = dir.join(format!("{stem}-scheduled-interchange.xlsx"));
@@ -376,25 +336,13 @@ fn write_optimize_workbook(wb: &mut Workbook, o: &Optimization) -> Result<(), ru
         let row = r as u32 + 1;
         let pl = &p.cell.placement;
         ws.write_string(row, 0, &p.name)?;
-        for (c, v) in
-            [pl.x * 1e3, pl.y * 1e3, pl.z * 1e3, pl.rotation.to_degrees(), p.cell.tool_spin.to_degrees()].iter().enumerate()
-        {
+        for (c, v) in [pl.x * 1e3, pl.y * 1e3, pl.z * 1e3, pl.rotation.to_degrees(), p.cell.tool_spin.to_degrees()].iter().enumerate() {
             ws.write_number_with_format(row, c as u16 + 1, *v, &num)?;
         }
     }
     let ws = wb.add_worksheet_with_constant_memory()?;
     ws.set_name("Feeds")?;
-    let heads = [
-        "index",
-        "x part [mm]",
-        "y part [mm]",
-        "z part [mm]",
-        "feed initial [mm/min]",
-        "feed published [mm/min]",
-        "feed robomach [mm/min]",
-        "|d| initial [mm]",
-        "|d| robomach [mm]",
-    ];
+    let heads = ["index", "x part [mm]", "y part [mm]", "z part [mm]", "feed initial [mm/min]", "feed published [mm/min]", "feed robomach [mm/min]", "|d| initial [mm]", "|d| robomach [mm]"];
     for (c, h) in heads.iter().enumerate() {
         ws.write_string_with_format(0, c as u16, *h, &bold)?;
     }
@@ -435,8 +383,7 @@ mod tests {
              [[operation]]\nprogram = \"part.nc\"\naxial_depth_mm = 10\nradial_depth_mm = 1.5\nmode = \"climb\"\nspindle_rpm = 15915.494\nfeed_mm_min = 2500\n\
              [optimize]\nupper_tolerance_mm = 1.5\nlower_limit_mm = 0.75\ncoarse_steps = [3, 3, 4, 1]\ntool_spin_range_deg = [0, 0]\n"
         );
-        let no_urdf =
-            |_: &Path, _: Option<&str>, _: Option<[f64; 6]>| -> Result<robomach::robot::Robot, String> { Err("no URDF".into()) };
+        let no_urdf = |_: &Path, _: Option<&str>, _: Option<[f64; 6]>| -> Result<robomach::robot::Robot, String> { Err("no URDF".into()) };
         Job::from_toml(&toml, &dir.join("case2.toml"), dir, &no_urdf).unwrap()
     }
 

@@ -10,9 +10,7 @@ use crate::progress::DelayedProgress;
 use crate::results_output::{RunInfo, write_deviation_csv, write_deviation_workbook, write_summary_csv};
 use robomach::deviation::{DeviationSummary, PointDeviation};
 use robomach::milling_forces::{CuttingConditions, force_history};
-use robomach::quasi_static::{
-    DeviationModel, OperationForces, deviations, deviations_for_joint_series, poses_along_path, summarize,
-};
+use robomach::quasi_static::{DeviationModel, OperationForces, deviations, deviations_for_joint_series, poses_along_path, summarize};
 use robomach::toolpath::{ClPoint, MotionKind, resample};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -87,20 +85,10 @@ pub fn build_toolpath(job: &Job) -> Result<JobToolpath, RunError> {
             tool: job.tool.clone(),
             material: job.material.clone(),
             engagement: op.engagement,
-            feed_per_tooth: if nominal_feed > 0.0 {
-                nominal_feed * 60.0 / (op.spindle_rpm * job.tool.teeth as f64)
-            } else {
-                1e-4
-            },
+            feed_per_tooth: if nominal_feed > 0.0 { nominal_feed * 60.0 / (op.spindle_rpm * job.tool.teeth as f64) } else { 1e-4 },
         };
-        conditions
-            .validate()
-            .map_err(|e| RunError(format!("{}: operation {} ({}): {e}", job.source.display(), i + 1, op.name)))?;
-        t.operations.push(Some(OperationForces {
-            history: force_history(&conditions, op.samples, op.slices),
-            spindle_rpm: op.spindle_rpm,
-            teeth: job.tool.teeth,
-        }));
+        conditions.validate().map_err(|e| RunError(format!("{}: operation {} ({}): {e}", job.source.display(), i + 1, op.name)))?;
+        t.operations.push(Some(OperationForces { history: force_history(&conditions, op.samples, op.slices), spindle_rpm: op.spindle_rpm, teeth: job.tool.teeth }));
         t.points.extend(resample(&vertices, job.sample_spacing, i));
     }
     Ok(t)
@@ -113,12 +101,7 @@ pub fn simulate(job: &Job, show_progress: bool) -> Result<Simulation, RunError> 
 }
 
 /// Run the quasi-static Digital-Model on a built toolpath in `cell` (the job's or a re-placed one).
-pub fn simulate_toolpath(
-    job: &Job,
-    cell: &robomach::cell::Cell,
-    toolpath: &JobToolpath,
-    show_progress: bool,
-) -> Result<Simulation, RunError> {
+pub fn simulate_toolpath(job: &Job, cell: &robomach::cell::Cell, toolpath: &JobToolpath, show_progress: bool) -> Result<Simulation, RunError> {
     let model = DeviationModel::new(&job.robot, cell).map_err(|e| RunError(format!("robot model: {e}")))?;
     let t0 = Instant::now();
     let mut warnings = toolpath.warnings.clone();
@@ -150,10 +133,7 @@ pub fn simulate_toolpath(
         ));
     }
     if summary.near_singularity > 0 {
-        warnings.push(format!(
-            "{} points near a singularity (wrist, elbow or shoulder thresholds of [path.singularity])",
-            summary.near_singularity
-        ));
+        warnings.push(format!("{} points near a singularity (wrist, elbow or shoulder thresholds of [path.singularity])", summary.near_singularity));
     }
     Ok(Simulation { points: all, summary, warnings, model_seconds })
 }
@@ -166,13 +146,7 @@ pub fn write_outputs(job: &Job, sim: &Simulation, dir: &Path, stem: &str) -> Res
     let info = RunInfo {
         title: job.title.clone(),
         robot: job.robot.name.clone(),
-        tool: format!(
-            "{} (D {} mm, {} teeth, helix {:.1} deg)",
-            job.tool.name,
-            job.tool.diameter * 1e3,
-            job.tool.teeth,
-            job.tool.helix.to_degrees()
-        ),
+        tool: format!("{} (D {} mm, {} teeth, helix {:.1} deg)", job.tool.name, job.tool.diameter * 1e3, job.tool.teeth, job.tool.helix.to_degrees()),
         material: format!("{} ({})", job.material.id, job.material.origin),
         job_file: Some(job.source.display().to_string()),
         notes,
@@ -215,20 +189,8 @@ pub fn summary_text(job: &Job, sim: &Simulation) -> String {
     ));
     t.push_str("  tool deviation [mm]           X        Y        Z      |d|\n");
     for (name, a) in [("robot base", &s.base), ("part frame", &s.part)] {
-        t.push_str(&format!(
-            "  {name:<10} max (peak)  {:8.4} {:8.4} {:8.4} {:8.4}\n",
-            mm(a.max_abs.x),
-            mm(a.max_abs.y),
-            mm(a.max_abs.z),
-            mm(a.max_norm)
-        ));
-        t.push_str(&format!(
-            "  {name:<10} mean        {:8.4} {:8.4} {:8.4} {:8.4}\n",
-            mm(a.mean_abs.x),
-            mm(a.mean_abs.y),
-            mm(a.mean_abs.z),
-            mm(a.mean_norm)
-        ));
+        t.push_str(&format!("  {name:<10} max (peak)  {:8.4} {:8.4} {:8.4} {:8.4}\n", mm(a.max_abs.x), mm(a.max_abs.y), mm(a.max_abs.z), mm(a.max_norm)));
+        t.push_str(&format!("  {name:<10} mean        {:8.4} {:8.4} {:8.4} {:8.4}\n", mm(a.mean_abs.x), mm(a.mean_abs.y), mm(a.mean_abs.z), mm(a.mean_norm)));
     }
     t.push_str(&format!("  surface location error [mm]: max {:.4}, mean {:.4}\n", mm(s.sle_max_abs), mm(s.sle_mean_abs)));
     t.push_str(&format!("  points above the {:.3} mm tolerance: {}\n", mm(job.tolerance), s.above_tolerance));

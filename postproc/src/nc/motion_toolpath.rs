@@ -136,19 +136,13 @@ fn circle_through(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>) -> Optio
 /// An error diagnostic at a motion's statement.
 fn motion_error(program: &NcProgram, m: &Motion, message: &str) -> Diagnostic {
     match program.files.get(m.statement.file) {
-        Some(file) => {
-            Diagnostic::at_offset(crate::diagnostics::Severity::Error, &file.name, &file.text, m.statement.start, message)
-        }
+        Some(file) => Diagnostic::at_offset(crate::diagnostics::Severity::Error, &file.name, &file.text, m.statement.start, message),
         None => Diagnostic::error("<program>", m.statement.line, 0, "", message),
     }
 }
 
 /// Convert the motions of `program` into a toolpath polyline in the part frame.
-pub fn motions_to_toolpath(
-    program: &NcProgram,
-    ctx: &ToolpathContext<'_>,
-    chord_tolerance: f64,
-) -> Result<Vec<PathVertex>, Diagnostics> {
+pub fn motions_to_toolpath(program: &NcProgram, ctx: &ToolpathContext<'_>, chord_tolerance: f64) -> Result<Vec<PathVertex>, Diagnostics> {
     let mut out = Vec::with_capacity(program.motions.len() + 1);
     let mut errors = Vec::new();
     let mut previous: Option<PartPose> = None;
@@ -178,11 +172,7 @@ pub fn motions_to_toolpath(
             Interpolation::Circular { via } => {
                 let mid = target_in_part(program, via, &m.frame, &tool_frame, ctx);
                 let Some((centre, radius, normal)) = circle_through(&start.p, &mid.p, &end.p) else {
-                    errors.push(motion_error(
-                        program,
-                        m,
-                        "circular motion through three collinear points: expected a via point off the line from start to end",
-                    ));
+                    errors.push(motion_error(program, m, "circular motion through three collinear points: expected a via point off the line from start to end"));
                     continue;
                 };
                 let angle_to = |p: &Vector3<f64>| {
@@ -207,13 +197,7 @@ pub fn motions_to_toolpath(
                         let r = qa.slerp(&qb, t).to_rotation_matrix().into_inner();
                         PartPose { p, r, full: start.full && end.full }
                     };
-                    out.push(vertex(
-                        &pose,
-                        feed.unwrap_or(0.0),
-                        if feed.is_some() { MotionKind::Feed } else { MotionKind::Rapid },
-                        i,
-                        line,
-                    ));
+                    out.push(vertex(&pose, feed.unwrap_or(0.0), if feed.is_some() { MotionKind::Feed } else { MotionKind::Rapid }, i, line));
                 }
             }
             Interpolation::Helical { centre, axis, sweep } => {
@@ -231,11 +215,7 @@ pub fn motions_to_toolpath(
                 let (rs, re) = (us.norm(), ue.norm());
                 let (hs, he) = ((start.p - c).dot(&a), (end.p - c).dot(&a));
                 if !(rs > 1e-12 && re > 1e-12 && sweep.is_finite()) {
-                    errors.push(motion_error(
-                        program,
-                        m,
-                        "helical motion starting or ending on its axis: expected a non-zero radius",
-                    ));
+                    errors.push(motion_error(program, m, "helical motion starting or ending on its axis: expected a non-zero radius"));
                     continue;
                 }
                 let length = (0.5 * (rs + re) * sweep).hypot(he - hs);
@@ -261,13 +241,7 @@ pub fn motions_to_toolpath(
             }
             _ => {
                 let feed = cutting_feed(m, (end.p - start.p).norm());
-                out.push(vertex(
-                    &end,
-                    feed.unwrap_or(0.0),
-                    if feed.is_some() { MotionKind::Feed } else { MotionKind::Rapid },
-                    i,
-                    line,
-                ));
+                out.push(vertex(&end, feed.unwrap_or(0.0), if feed.is_some() { MotionKind::Feed } else { MotionKind::Rapid }, i, line));
             }
         }
         previous = Some(end);
@@ -296,13 +270,7 @@ mod tests {
     }
 
     fn program(motions: Vec<Motion>, frames: Vec<FrameDefinition>) -> NcProgram {
-        NcProgram {
-            dialect: DialectKind::Inform,
-            files: vec![SourceFile { name: "p".into(), path: None, text: "x".into() }],
-            motions,
-            frames,
-            warnings: vec![],
-        }
+        NcProgram { dialect: DialectKind::Inform, files: vec![SourceFile { name: "p".into(), path: None, text: "x".into() }], motions, frames, warnings: vec![] }
     }
 
     #[test]
@@ -310,10 +278,7 @@ mod tests {
         let robot = Robot::gp225();
         let chain = Chain::new(&robot);
         let tcp = Frame { r: Matrix3::identity(), p: Vector3::new(0.0, 0.0, 0.3) };
-        let part = Frame::from(&Isometry3::from_parts(
-            Translation3::new(2.0, 0.1, 0.7),
-            UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3),
-        ));
+        let part = Frame::from(&Isometry3::from_parts(Translation3::new(2.0, 0.1, 0.7), UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3)));
         let ctx = ToolpathContext { chain: &chain, tcp, part_in_base: part };
         let q = Joints::from_fn(|i, _| [0.1f64, 0.5, 0.0, 0.2, -1.0, 0.3][i]);
         let tool_base = chain.tool_pose(&q, &tcp);
@@ -322,18 +287,8 @@ mod tests {
         let p = program(
             vec![
                 motion(Interpolation::Joint, Target::Joints(q), FrameId::Base, Feed::JointFraction(0.2)),
-                motion(
-                    Interpolation::Linear,
-                    Target::Pose { pose: local, configuration: None },
-                    FrameId::Number(1),
-                    Feed::Tcp(0.02),
-                ),
-                motion(
-                    Interpolation::Linear,
-                    Target::Pose { pose: local, configuration: None },
-                    FrameId::Number(2),
-                    Feed::Tcp(0.02),
-                ),
+                motion(Interpolation::Linear, Target::Pose { pose: local, configuration: None }, FrameId::Number(1), Feed::Tcp(0.02)),
+                motion(Interpolation::Linear, Target::Pose { pose: local, configuration: None }, FrameId::Number(2), Feed::Tcp(0.02)),
             ],
             vec![FrameDefinition { id: FrameId::Number(1), pose: uf, span: span(1) }],
         );
