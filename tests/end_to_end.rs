@@ -215,3 +215,37 @@ fn robot_programs_feed_the_digital_model() {
         assert!(rows[1..].iter().filter(|r| r[cutting] == "TRUE").count() > 100, "{prog}");
     }
 }
+
+#[test]
+fn export_excel_writes_the_interchange_that_simulates_like_the_program() {
+    let dir = scratch("export-excel");
+    let job = root().join("samples/jobs/bracket.toml");
+    let program = root().join("samples/fanuc/POCKET_FINISH.LS");
+    let xlsx = dir.join("pocket.xlsx");
+    let o = robomach(&["export-excel", program.to_str().unwrap(), "--job", job.to_str().unwrap(), "-o", xlsx.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(text(&o).0.contains("pocket.xlsx"));
+    let t = robomach_postproc::excel_interchange::read_interchange(&xlsx).unwrap();
+    assert!(t.len() > 100 && t.time.last().unwrap() > &1.0, "{} rows", t.len());
+    // The same job on the program and on the exported interchange predicts the same deviations.
+    let jobs = |name: &str, prog: &Path| {
+        let j = std::fs::read_to_string(&job).unwrap().replace("../gcode/bracket-finish.nc", &prog.display().to_string());
+        let p = dir.join(format!("{name}.toml"));
+        std::fs::write(&p, j).unwrap();
+        let o = robomach(&["simulate", p.to_str().unwrap(), "--out", dir.to_str().unwrap()]);
+        assert!(o.status.success(), "{:?}", text(&o));
+        csv(&dir.join(format!("{name}-deviation-points.csv")))
+    };
+    let (a, b) = (jobs("from-program", &program), jobs("from-excel", &xlsx));
+    assert_eq!(a.len(), b.len());
+    for name in ["q2 [deg]", "q5 [deg]", "dx base mean [mm]", "dy base mean [mm]", "dz base mean [mm]"] {
+        let (ca, cb) = (column(&a, name), column(&b, name));
+        for (ra, rb) in a[1..].iter().zip(&b[1..]) {
+            let (x, y): (f64, f64) = (ra[ca].parse().unwrap(), rb[cb].parse().unwrap());
+            assert!((x - y).abs() <= 2e-6, "{name}: {x} vs {y}");
+        }
+    }
+    // Without -o the workbook goes beside the program; the program itself is never the output.
+    let o = robomach(&["export-excel", xlsx.to_str().unwrap(), "--job", job.to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).1.contains("already an Excel interchange"), "{:?}", text(&o));
+}

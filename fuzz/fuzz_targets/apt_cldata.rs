@@ -4,8 +4,8 @@
 
 use libfuzzer_sys::fuzz_target;
 use robomach_fuzz::{check_feed_edit, one_file, pick};
-use robomach_postproc::nc::apt_cldata::{self, AptCldata};
 use robomach_postproc::nc::NcOptions;
+use robomach_postproc::nc::apt_cldata::{self, AptCldata};
 
 fuzz_target!(|data: &[u8]| {
     apt_cldata::fuzz_parse(data);

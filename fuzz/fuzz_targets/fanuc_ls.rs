@@ -4,8 +4,8 @@
 
 use libfuzzer_sys::fuzz_target;
 use robomach_fuzz::{check_feed_edit, one_file, pick};
-use robomach_postproc::nc::fanuc_ls::{self, FanucLs};
 use robomach_postproc::nc::NcOptions;
+use robomach_postproc::nc::fanuc_ls::{self, FanucLs};
 
 fuzz_target!(|data: &[u8]| {
     fanuc_ls::fuzz_parse(data);

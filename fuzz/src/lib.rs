@@ -13,7 +13,8 @@ const NEW_FEED: f64 = 0.01;
 /// feed written in whole inch/min or whole mm/s).
 pub fn check_feed_edit(dialect: &dyn NcDialect, files: Vec<SourceFile>, options: &NcOptions, pick: usize) {
     let Ok(program) = dialect.parse(files, options) else { return };
-    let tcp: Vec<usize> = program.motions.iter().enumerate().filter(|(_, m)| matches!(m.feed, Feed::Tcp(_))).map(|(i, _)| i).collect();
+    let tcp: Vec<usize> =
+        program.motions.iter().enumerate().filter(|(_, m)| matches!(m.feed, Feed::Tcp(_))).map(|(i, _)| i).collect();
     if tcp.is_empty() {
         return;
     }
@@ -30,7 +31,11 @@ pub fn check_feed_edit(dialect: &dyn NcDialect, files: Vec<SourceFile>, options:
     for (j, (a, b)) in program.motions.iter().zip(&again.motions).enumerate() {
         // Debug text compares NaN equal to NaN (the checks are on what the text says).
         assert_eq!(format!("{:?}", a.target), format!("{:?}", b.target), "a feed edit changed motion {j}'s target");
-        assert_eq!(format!("{:?}", a.interpolation), format!("{:?}", b.interpolation), "a feed edit changed motion {j}'s interpolation");
+        assert_eq!(
+            format!("{:?}", a.interpolation),
+            format!("{:?}", b.interpolation),
+            "a feed edit changed motion {j}'s interpolation"
+        );
         assert_eq!(a.frame, b.frame, "a feed edit changed motion {j}'s frame");
         assert_eq!(a.tool, b.tool, "a feed edit changed motion {j}'s tool");
         if j == edited {

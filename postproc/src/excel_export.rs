@@ -133,3 +133,78 @@ pub fn default_output(program: &Path) -> PathBuf {
     let stem = program.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "program".into());
     program.with_file_name(format!("{stem}-interchange.xlsx"))
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::excel_interchange::{SHEET_NAME, read_interchange};
+    use calamine::{Reader, Xlsx, open_workbook};
+    use robomach::kinematics::Chain;
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("robomach-excel-export-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn job(dir: &Path) -> Job {
+        let no_urdf =
+            |_: &Path, _: Option<&str>, _: Option<[f64; 6]>| -> Result<robomach::robot::Robot, String> { Err("no URDF".into()) };
+        let toml = "[tool]\nlength_mm = 300\n[path]\nsample_spacing_mm = 5\n[[operation]]\nprogram = \"other.nc\"\naxial_depth_mm = 5\nradial_depth_mm = 1\nspindle_rpm = 10000\n";
+        Job::from_toml(toml, &dir.join("job.toml"), dir, &no_urdf).unwrap()
+    }
+
+    #[test]
+    fn export_reads_back_with_the_times_joints_and_forces_written() {
+        let dir = scratch("roundtrip");
+        let job = job(&dir);
+        // 60 mm at 600 mm/min (6 s), then 30 mm at 1200 mm/min (1.5 s); the rapids take no time.
+        let program = dir.join("part.nc");
+        std::fs::write(&program, "G21 G90 G94\nG0 X0 Y0 Z5\nG1 Z0 F600\nG1 X60\nG1 Y30 F1200\nG0 Z20\nM30\n").unwrap();
+        let e = export_program(&job, &program, 0).unwrap();
+        let out = dir.join("part-interchange.xlsx");
+        write_excel_export(&out, &e).unwrap();
+        let back = read_interchange(&out).unwrap();
+        assert_eq!(back.len(), e.table.len());
+        assert!(back.len() > 15, "{} rows", back.len());
+        // Time: the plunge is 5 mm at 10 mm/s (0.5 s), then 6 s and 1.5 s.
+        assert!((back.time.last().unwrap() - 8.0).abs() < 1e-9, "{:?}", back.time.last());
+        for i in 0..back.len() {
+            assert_eq!(back.time[i], e.table.time[i]);
+            for j in 0..6 {
+                // Written in degrees (f64, shortest round-trip text), read back in radians.
+                assert!((back.q[i][j] - e.table.q[i][j]).abs() < 1e-13, "row {i} joint {j}");
+            }
+            assert_eq!(back.force[i], e.table.force[i], "row {i}");
+        }
+        // The joint angles put the tool tip on the programmed path (FK, independent of the IK).
+        let chain = Chain::new(&job.robot);
+        let part = job.cell.part_in_base();
+        for (r, &i) in e.rows.iter().enumerate() {
+            let tip = chain.tool_pose(&back.q[r], &job.cell.tcp_frame()).p;
+            let expected = part.transform_point(&e.simulation.points[i].position_part);
+            assert!((tip - expected).norm() < 1e-6, "row {r}: {tip} vs {expected}");
+        }
+        // Cutting rows carry a force, rapids none.
+        assert!(e.rows.iter().zip(&back.force).any(|(&i, f)| e.simulation.points[i].cutting && f.norm() > 1.0));
+        assert!(e.rows.iter().zip(&back.force).all(|(&i, f)| e.simulation.points[i].cutting || f.norm() == 0.0));
+        // The deviation sheet has a row per process row.
+        let mut wb: Xlsx<_> = open_workbook(&out).unwrap();
+        assert_eq!(wb.sheet_names(), [SHEET_NAME, DEVIATION_SHEET]);
+        assert_eq!(wb.worksheet_range(DEVIATION_SHEET).unwrap().height(), back.len() + 1);
+    }
+
+    #[test]
+    fn bad_requests_are_errors() {
+        let dir = scratch("bad");
+        let job = job(&dir);
+        let e = export_program(&job, &dir.join("part.nc"), 3).unwrap_err().to_string();
+        assert!(e.contains("operation 4 does not exist"), "{e}");
+        let e = export_program(&job, &dir.join("process.xlsx"), 0).unwrap_err().to_string();
+        assert!(e.contains("already an Excel interchange"), "{e}");
+        let e = export_program(&job, &dir.join("missing.nc"), 0).unwrap_err().to_string();
+        assert!(e.contains("missing.nc"), "{e}");
+    }
+}
