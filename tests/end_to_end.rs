@@ -245,7 +245,15 @@ fn export_excel_writes_the_interchange_that_simulates_like_the_program() {
             assert!((x - y).abs() <= 2e-6, "{name}: {x} vs {y}");
         }
     }
-    // Without -o the workbook goes beside the program; the program itself is never the output.
+    // An interchange is not a program; the program is never overwritten by the output.
     let o = robomach(&["export-excel", xlsx.to_str().unwrap(), "--job", job.to_str().unwrap()]);
     assert!(!o.status.success() && text(&o).1.contains("already an Excel interchange"), "{:?}", text(&o));
+    let copy = dir.join("POCKET_FINISH.LS");
+    std::fs::copy(&program, &copy).unwrap();
+    let o = robomach(&["export-excel", copy.to_str().unwrap(), "--job", job.to_str().unwrap(), "-o", copy.to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).1.contains("would overwrite the program"), "{:?}", text(&o));
+    assert_eq!(std::fs::read(&copy).unwrap(), std::fs::read(&program).unwrap());
+    // Without -o the workbook goes beside the program.
+    let o = robomach(&["export-excel", copy.to_str().unwrap(), "--job", job.to_str().unwrap()]);
+    assert!(o.status.success() && dir.join("POCKET_FINISH-interchange.xlsx").exists(), "{:?}", text(&o));
 }
