@@ -1,6 +1,10 @@
 //! ISO 6983 / DIN 66025 G-code reader: a program becomes a [`PathVertex`] polyline in the part
 //! (workpiece) frame, arcs linearized to a chord tolerance.
 //!
+//! `simulate` and the other commands read G-code through [`crate::nc::gcode_program`] (the NC
+//! mode below, via [`crate::nc::registry`]); the polyline API here is kept only until its tests
+//! move there (the lexer and the block interpreter are shared).
+//!
 //! Three stages, each usable alone:
 //! 1. [`lex_line`]: one line to address [`Word`]s (letter, number, byte [`Span`]); comments,
 //!    `%` lines and block delete handled here, malformed text reported with its span.
