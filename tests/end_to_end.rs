@@ -204,7 +204,7 @@ fn stiffness_map_marks_unreachable_points() {
 #[test]
 fn robot_programs_feed_the_digital_model() {
     let dir = scratch("robot-programs");
-    for (prog, stem) in [("inform/POCKET.JBI", "inform"), ("fanuc/POCKET_FINISH.LS", "fanuc"), ("apt/bracket-5axis.cl", "apt"), ("rapid/PocketMill.mod", "rapid"), ("krl/POCKET_MILL.src", "krl"), ("gcode/blade-g93.nc", "gcode-g93"), ("gcode/impeller-5axis.nc", "gcode-5axis")] {
+    for (prog, stem) in [("inform/POCKET.JBI", "inform"), ("fanuc/POCKET_FINISH.LS", "fanuc"), ("apt/bracket-5axis.cl", "apt"), ("rapid/PocketMill.mod", "rapid"), ("krl/POCKET_MILL.src", "krl"), ("gcode/impeller-5axis.nc", "gcode-5axis")] {
         let job = dir.join(format!("{stem}.toml"));
         let program = root().join("samples").join(prog);
         std::fs::write(&job, format!("[[operation]]\nprogram = \"{}\"\naxial_depth_mm = 5\nradial_depth_mm = 1\nspindle_rpm = 10000\n", program.display())).unwrap();
@@ -214,6 +214,15 @@ fn robot_programs_feed_the_digital_model() {
         let cutting = column(&rows, "cutting");
         assert!(rows[1..].iter().filter(|r| r[cutting] == "TRUE").count() > 100, "{prog}");
     }
+    // G-code with a G10 L2 work offset, G93 inverse-time and G95 feeds (a short blade tip).
+    let job = dir.join("g93.toml");
+    let program = root().join("samples/gcode/blade-g93.nc");
+    std::fs::write(&job, format!("[[operation]]\nprogram = \"{}\"\naxial_depth_mm = 5\nradial_depth_mm = 1\nspindle_rpm = 10000\n", program.display())).unwrap();
+    let o = robomach(&["simulate", job.to_str().unwrap(), "--out", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let rows = csv(&dir.join("g93-deviation-points.csv"));
+    let cutting = column(&rows, "cutting");
+    assert!(rows[1..].iter().filter(|r| r[cutting] == "TRUE").count() > 50);
 }
 
 #[test]
@@ -238,11 +247,25 @@ fn export_excel_writes_the_interchange_that_simulates_like_the_program() {
     };
     let (a, b) = (jobs("from-program", &program), jobs("from-excel", &xlsx));
     assert_eq!(a.len(), b.len());
-    for name in ["q2 [deg]", "q5 [deg]", "dx base mean [mm]", "dy base mean [mm]", "dz base mean [mm]"] {
-        let (ca, cb) = (column(&a, name), column(&b, name));
-        for (ra, rb) in a[1..].iter().zip(&b[1..]) {
-            let (x, y): (f64, f64) = (ra[ca].parse().unwrap(), rb[cb].parse().unwrap());
+    let values = |rows: &[Vec<String>], name: &str| -> Vec<f64> {
+        let c = column(rows, name);
+        rows[1..].iter().map(|r| r[c].parse().unwrap()).collect()
+    };
+    // Same joint angles and mean forces (to the CSV's 6 decimals).
+    for name in ["q1 [deg]", "q2 [deg]", "q3 [deg]", "q4 [deg]", "q5 [deg]", "q6 [deg]", "Fx mean [N]", "Fy mean [N]", "Fz mean [N]"] {
+        for (x, y) in values(&a, name).iter().zip(values(&b, name)) {
             assert!((x - y).abs() <= 2e-6, "{name}: {x} vs {y}");
+        }
+    }
+    // Deviations: the interchange run deflects under the mean force, the program run averages
+    // FK(q + dq(F(t))) over the tooth period; they differ only by the second-order (FK
+    // curvature) term, a few percent of the deviation here.
+    for name in ["dx base mean [mm]", "dy base mean [mm]", "dz base mean [mm]"] {
+        let (x, y) = (values(&a, name), values(&b, name));
+        let max = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(max > 1e-3, "{name}: the program deflects the tool");
+        for (x, y) in x.iter().zip(&y) {
+            assert!((x - y).abs() <= 0.05 * max, "{name}: {x} vs {y} (max {max})");
         }
     }
     // An interchange is not a program; the program is never overwritten by the output.
