@@ -259,13 +259,13 @@ fn export_excel_writes_the_interchange_that_simulates_like_the_program() {
     }
     // Deviations: the interchange run deflects under the mean force, the program run averages
     // FK(q + dq(F(t))) over the tooth period; they differ only by the second-order (FK
-    // curvature) term, a few percent of the deviation here.
+    // curvature) term: 0.2 % of the largest deviation here.
     for name in ["dx base mean [mm]", "dy base mean [mm]", "dz base mean [mm]"] {
         let (x, y) = (values(&a, name), values(&b, name));
         let max = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         assert!(max > 1e-3, "{name}: the program deflects the tool");
         for (x, y) in x.iter().zip(&y) {
-            assert!((x - y).abs() <= 0.05 * max, "{name}: {x} vs {y} (max {max})");
+            assert!((x - y).abs() <= 0.01 * max, "{name}: {x} vs {y} (max {max})");
         }
     }
     // An interchange is not a program; the program is never overwritten by the output.
