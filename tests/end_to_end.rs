@@ -66,7 +66,8 @@ fn simulate_sample_job_and_urdf_robot_agree() {
     let o = robomach(&["simulate", job.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     let (stdout, stderr) = text(&o);
     assert!(o.status.success(), "{stdout}\n{stderr}");
-    assert!(stdout.contains("warning") && stdout.contains("G54"), "reader warnings are shown: {stdout}");
+    // G-code is read by the NC reader: the G54 work offset is the part frame, not ignored.
+    assert!(!stdout.contains("warning"), "no reader warning for this program: {stdout}");
     let preset = csv(&out.join("bracket-deviation-points.csv"));
     // The same job with the robot loaded from the URDF sample gives the same deviations.
     let urdf_job = std::fs::read_to_string(&job).unwrap().replace(
@@ -188,6 +189,12 @@ fn optimize_writes_setup_programs_and_a_before_after_table() {
     assert!(p.vertices.len() > 10);
     assert!(g.contains("O1001 (BRACKET FINISH - ROBOMACH SAMPLE)") && g.contains("N230 M30"), "{g}");
     assert!(!out.join("bracket-scheduled.nc").exists(), "no G-code fallback when the program is rewritten in its dialect");
+    // The scheduled program is valid G-code for our own reader, with the same path.
+    let g = std::fs::read_to_string(out.join("bracket-scheduled.nc")).unwrap();
+    let files = vec![robomach_postproc::nc::SourceFile { name: "bracket-scheduled.nc".into(), path: None, text: g }];
+    let p = robomach_postproc::nc::NcDialect::parse(&robomach_postproc::nc::gcode_program::Gcode, files, &Default::default())
+        .unwrap();
+    assert!(p.motions.len() > 100);
     assert!(out.join("bracket-compensated.nc").exists() && out.join("bracket-scheduled-interchange.xlsx").exists());
     let mut wb: Xlsx<_> = open_workbook(out.join("bracket-optimize.xlsx")).unwrap();
     assert_eq!(wb.sheet_names()[0], "Before-After");
@@ -228,6 +235,7 @@ fn robot_programs_feed_the_digital_model() {
         ("apt/bracket-5axis.cl", "apt"),
         ("rapid/PocketMill.mod", "rapid"),
         ("krl/POCKET_MILL.src", "krl"),
+        ("gcode/impeller-5axis.nc", "gcode-5axis"),
     ] {
         let job = dir.join(format!("{stem}.toml"));
         let program = root().join("samples").join(prog);
@@ -245,6 +253,80 @@ fn robot_programs_feed_the_digital_model() {
         let cutting = column(&rows, "cutting");
         assert!(rows[1..].iter().filter(|r| r[cutting] == "TRUE").count() > 100, "{prog}");
     }
+    // G-code with a G10 L2 work offset, G93 inverse-time and G95 feeds (a short blade tip).
+    let job = dir.join("g93.toml");
+    let program = root().join("samples/gcode/blade-g93.nc");
+    std::fs::write(
+        &job,
+        format!(
+            "[[operation]]\nprogram = \"{}\"\naxial_depth_mm = 5\nradial_depth_mm = 1\nspindle_rpm = 10000\n",
+            program.display()
+        ),
+    )
+    .unwrap();
+    let o = robomach(&["simulate", job.to_str().unwrap(), "--out", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let rows = csv(&dir.join("g93-deviation-points.csv"));
+    let cutting = column(&rows, "cutting");
+    assert!(rows[1..].iter().filter(|r| r[cutting] == "TRUE").count() > 50);
+}
+
+#[test]
+fn export_excel_writes_the_interchange_that_simulates_like_the_program() {
+    let dir = scratch("export-excel");
+    let job = root().join("samples/jobs/bracket.toml");
+    let program = root().join("samples/fanuc/POCKET_FINISH.LS");
+    let xlsx = dir.join("pocket.xlsx");
+    let o = robomach(&["export-excel", program.to_str().unwrap(), "--job", job.to_str().unwrap(), "-o", xlsx.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(text(&o).0.contains("pocket.xlsx"));
+    let t = robomach_postproc::excel_interchange::read_interchange(&xlsx).unwrap();
+    assert!(t.len() > 100 && t.time.last().unwrap() > &1.0, "{} rows", t.len());
+    // The same job on the program and on the exported interchange predicts the same deviations.
+    let jobs = |name: &str, prog: &Path| {
+        let j = std::fs::read_to_string(&job).unwrap().replace("../gcode/bracket-finish.nc", &prog.display().to_string());
+        let p = dir.join(format!("{name}.toml"));
+        std::fs::write(&p, j).unwrap();
+        let o = robomach(&["simulate", p.to_str().unwrap(), "--out", dir.to_str().unwrap()]);
+        assert!(o.status.success(), "{:?}", text(&o));
+        csv(&dir.join(format!("{name}-deviation-points.csv")))
+    };
+    let (a, b) = (jobs("from-program", &program), jobs("from-excel", &xlsx));
+    assert_eq!(a.len(), b.len());
+    let values = |rows: &[Vec<String>], name: &str| -> Vec<f64> {
+        let c = column(rows, name);
+        rows[1..].iter().map(|r| r[c].parse().unwrap()).collect()
+    };
+    // Same joint angles and mean forces (to the CSV's 6 decimals).
+    for name in
+        ["q1 [deg]", "q2 [deg]", "q3 [deg]", "q4 [deg]", "q5 [deg]", "q6 [deg]", "Fx mean [N]", "Fy mean [N]", "Fz mean [N]"]
+    {
+        for (x, y) in values(&a, name).iter().zip(values(&b, name)) {
+            assert!((x - y).abs() <= 2e-6, "{name}: {x} vs {y}");
+        }
+    }
+    // Deviations: the interchange run deflects under the mean force, the program run averages
+    // FK(q + dq(F(t))) over the tooth period; they differ only by the second-order (FK
+    // curvature) term: 0.2 % of the largest deviation here.
+    for name in ["dx base mean [mm]", "dy base mean [mm]", "dz base mean [mm]"] {
+        let (x, y) = (values(&a, name), values(&b, name));
+        let max = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(max > 1e-3, "{name}: the program deflects the tool");
+        for (x, y) in x.iter().zip(&y) {
+            assert!((x - y).abs() <= 0.01 * max, "{name}: {x} vs {y} (max {max})");
+        }
+    }
+    // An interchange is not a program; the program is never overwritten by the output.
+    let o = robomach(&["export-excel", xlsx.to_str().unwrap(), "--job", job.to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).1.contains("already an Excel interchange"), "{:?}", text(&o));
+    let copy = dir.join("POCKET_FINISH.LS");
+    std::fs::copy(&program, &copy).unwrap();
+    let o = robomach(&["export-excel", copy.to_str().unwrap(), "--job", job.to_str().unwrap(), "-o", copy.to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).1.contains("would overwrite the program"), "{:?}", text(&o));
+    assert_eq!(std::fs::read(&copy).unwrap(), std::fs::read(&program).unwrap());
+    // Without -o the workbook goes beside the program.
+    let o = robomach(&["export-excel", copy.to_str().unwrap(), "--job", job.to_str().unwrap()]);
+    assert!(o.status.success() && dir.join("POCKET_FINISH-interchange.xlsx").exists(), "{:?}", text(&o));
 }
 
 #[test]

@@ -267,3 +267,25 @@ pub fn stiffness_map(
     t.push_str(&outputs_text(&files));
     Ok(t)
 }
+
+/// `robomach export-excel PROGRAM --job JOB`: the Excel interchange of a program with the job's
+/// settings (operation 1-based).
+pub fn export_excel(program: &Path, job_path: &Path, out: Option<&Path>, operation: usize) -> Result<String, String> {
+    if operation == 0 {
+        return Err("--operation: expected the 1-based number of an [[operation]] of the job, got 0".into());
+    }
+    let job = load_job(job_path)?;
+    let out = out.map(Path::to_path_buf).unwrap_or_else(|| crate::excel_export::default_output(program));
+    if out.canonicalize().ok().is_some_and(|o| program.canonicalize().ok() == Some(o)) {
+        return Err(format!("{}: the output would overwrite the program: expected another -o", out.display()));
+    }
+    let e = crate::excel_export::export_program(&job, program, operation - 1).map_err(|e| e.to_string())?;
+    crate::excel_export::write_excel_export(&out, &e).map_err(|e| e.to_string())?;
+    let mut t =
+        format!("{}: {} rows over {:.3} s\n", program.display(), e.table.len(), e.table.time.last().copied().unwrap_or(0.0));
+    for w in &e.simulation.warnings {
+        t.push_str(&format!("  warning: {w}\n"));
+    }
+    t.push_str(&outputs_text(&[out]));
+    Ok(t)
+}

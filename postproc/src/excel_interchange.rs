@@ -123,6 +123,17 @@ fn check_joint_names(joint_names: &[&str; 6]) -> Result<(), String> {
 /// Writes `t` as the interchange workbook at `path` (atomically): sheet `process`, header row
 /// from [`interchange_headers`], angles in degrees, forces in newtons.
 pub fn write_interchange(path: &Path, t: &InterchangeTable, joint_names: &[&str; 6]) -> Result<(), OutputError> {
+    write_interchange_with_sheets(path, t, joint_names, &|_| Ok(()))
+}
+
+/// [`write_interchange`], then `more_sheets` adds further sheets after `process` (e.g. the
+/// predicted deviations); the reader ignores them.
+pub fn write_interchange_with_sheets(
+    path: &Path,
+    t: &InterchangeTable,
+    joint_names: &[&str; 6],
+    more_sheets: &dyn Fn(&mut Workbook) -> Result<(), XlsxError>,
+) -> Result<(), OutputError> {
     t.validate().map_err(|m| OutputError::invalid(path, m))?;
     check_joint_names(joint_names).map_err(|m| OutputError::invalid(path, m))?;
     if t.len() > MAX_DATA_ROWS {
@@ -133,6 +144,7 @@ pub fn write_interchange(path: &Path, t: &InterchangeTable, joint_names: &[&str;
     }
     let mut workbook = Workbook::new();
     build_interchange(&mut workbook, t, joint_names).map_err(|e| OutputError::xlsx(path, e))?;
+    more_sheets(&mut workbook).map_err(|e| OutputError::xlsx(path, e))?;
     save_workbook_atomic(path, &mut workbook)
 }
 

@@ -13,6 +13,7 @@ pub mod cli;
 pub mod demo;
 pub mod diagnostics;
 pub mod dynamic_simulation;
+pub mod excel_export;
 pub mod excel_interchange;
 pub mod gcode;
 pub mod html_report;

@@ -147,6 +147,21 @@ enum Command {
         #[arg(long, default_value = "robomach-out/frf")]
         out: PathBuf,
     },
+    /// Write the Excel interchange (time, joint angles, forces; plus predicted deviations) of a
+    /// robot program or toolpath of any dialect, with a job's robot, cell, tool and material.
+    ExportExcel {
+        /// The program (.JBI, .LS, .mod/.prg, .src, .nc, .cl, ...).
+        program: PathBuf,
+        /// The job file whose settings apply (its operation's program is not read).
+        #[arg(long)]
+        job: PathBuf,
+        /// Output workbook (default: PROGRAM-interchange.xlsx beside the program).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+        /// Which [[operation]] of the job gives the cutting conditions (1-based).
+        #[arg(long, default_value_t = 1)]
+        operation: usize,
+    },
     /// List the built-in work materials.
     Materials,
 }
@@ -257,6 +272,7 @@ fn main() -> ExitCode {
         Command::Frf { model, f_min_hz, f_max_hz, points, log, out } => {
             cli::frf(&model.options(), &robomach_postproc::modal_output::Sweep { f_min_hz, f_max_hz, points, log }, &out)
         }
+        Command::ExportExcel { program, job, out, operation } => cli::export_excel(&program, &job, out.as_deref(), operation),
         Command::Materials => cli::materials(),
     };
     match result {

@@ -279,20 +279,7 @@ pub fn toolpath_gcode(title: &str, points: &[ClPoint], feed: &[f64]) -> String {
 /// The Excel interchange of a plan: time from the feeds, joint angles from its poses, mean
 /// forces in the robot base.
 pub fn plan_interchange(points: &[ClPoint], p: &Plan) -> InterchangeTable {
-    let mut t = InterchangeTable::default();
-    let mut time = 0.0;
-    for (i, d) in p.simulation.points.iter().enumerate().take(points.len()) {
-        if i > 0 && points[i].kind == MotionKind::Feed && p.feed[i] > 0.0 {
-            time += (points[i].position - points[i - 1].position).norm() / p.feed[i];
-        }
-        if !d.q.iter().all(|v| v.is_finite()) {
-            continue;
-        }
-        t.time.push(time);
-        t.q.push(d.q);
-        t.force.push(d.force_base.mean);
-    }
-    t
+    crate::excel_export::interchange_from_simulation(points, &p.feed, &p.simulation).0
 }
 
 /// What [`write_optimize_outputs`] wrote.
