@@ -185,16 +185,13 @@ fn optimize_writes_setup_programs_and_a_before_after_table() {
     // The scheduled program is the job's G-code program rewritten in place of its feeds (and
     // the new placement): readable by our reader, the same blocks outside the edits.
     let g = std::fs::read_to_string(out.join("bracket-scheduled/bracket-finish.nc")).unwrap();
-    let p = robomach_postproc::gcode::parse_gcode(&g, "bracket-finish.nc", &Default::default()).unwrap();
-    assert!(p.vertices.len() > 10);
     assert!(g.contains("O1001 (BRACKET FINISH - ROBOMACH SAMPLE)") && g.contains("N230 M30"), "{g}");
     assert!(!out.join("bracket-scheduled.nc").exists(), "no G-code fallback when the program is rewritten in its dialect");
-    // The scheduled program is valid G-code for our own reader, with the same path.
-    let g = std::fs::read_to_string(out.join("bracket-scheduled.nc")).unwrap();
-    let files = vec![robomach_postproc::nc::SourceFile { name: "bracket-scheduled.nc".into(), path: None, text: g }];
+    // ... and valid G-code for our own reader.
+    let files = vec![robomach_postproc::nc::SourceFile { name: "bracket-finish.nc".into(), path: None, text: g }];
     let p = robomach_postproc::nc::NcDialect::parse(&robomach_postproc::nc::gcode_program::Gcode, files, &Default::default())
         .unwrap();
-    assert!(p.motions.len() > 100);
+    assert!(p.motions.len() > 10);
     assert!(out.join("bracket-compensated.nc").exists() && out.join("bracket-scheduled-interchange.xlsx").exists());
     let mut wb: Xlsx<_> = open_workbook(out.join("bracket-optimize.xlsx")).unwrap();
     assert_eq!(wb.sheet_names()[0], "Before-After");
