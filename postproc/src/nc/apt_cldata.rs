@@ -1132,7 +1132,11 @@ impl Writer<'_> {
         if !(value.is_finite() && value > 0.0) {
             return Err(format!("feed {v} m/s: expected a positive finite feed"));
         }
-        Ok(NumberStyle::detect([self.text(f.num.0, f.num.1)]).unwrap_or_default().format_feed(value))
+        let old = self.text(f.num.0, f.num.1);
+        let text = NumberStyle::detect([old]).unwrap_or_default().format_feed(value);
+        // `FEDRAT+600` (no '/') reads the sign as the separator: keep it, or the word and the
+        // number would run together (`FEDRAT600`, an unknown word). Found by the fuzzer.
+        Ok(if old.starts_with('+') { format!("+{text}") } else { text })
     }
 
     /// Statements inserted before a motion: make the feed in force `want` (a new number or the
@@ -1528,6 +1532,19 @@ mod tests {
         assert!((axis(&m[14]) - a.normalize()).norm() < 1e-15);
         assert!(m.iter().all(|x| (axis(x).norm() - 1.0).abs() < 1e-15));
         assert_eq!(m[76].interpolation, Interpolation::Rapid);
+    }
+
+    #[test]
+    fn set_feed_keeps_the_sign_that_separates_fedrat_from_its_number() {
+        // Minimized from the fuzzer's finding: `FEDRAT+600` has no '/', the '+' separates.
+        let src = "FEDRAT+600.0000,MMPM\r\nGOTO/-100.0000,0.0000,1.0000\r\nGOTO/-90.0000,0.0000,1.0000\r\n";
+        let p = parse(src);
+        assert!((tcp(&p.motions[0]) - 0.01).abs() < 1e-15);
+        let (new, q) = rewrite_parse(&p, &edits(vec![(0, FeedEdit::Set(0.02))]));
+        assert!(new.starts_with("FEDRAT+1200.0000,MMPM\r\n"), "{new}");
+        assert_eq!(q.motions.len(), 2);
+        // Only motion 0 changes: the next one gets the original feed back.
+        assert!((tcp(&q.motions[0]) - 0.02).abs() < 1e-15 && (tcp(&q.motions[1]) - 0.01).abs() < 1e-15, "{new}");
     }
 
     #[test]
