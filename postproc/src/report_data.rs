@@ -167,9 +167,9 @@ pub fn simulation_report<'a>(job: &Job, sim: &'a Simulation, stiffness: bool) ->
     let plan = ReportPlan {
         name: "as programmed".into(),
         points: &sim.points,
-        feed: None,
+        feed: sim.feed.as_deref(),
         summary: sim.summary,
-        process_time: None,
+        process_time: sim.process_time,
         setup: setup_text(&job.cell),
     };
     ReportData {

@@ -39,6 +39,10 @@ pub struct Simulation {
     pub warnings: Vec<String>,
     /// Wall-clock seconds of the model stages (IK + deviations).
     pub model_seconds: f64,
+    /// The programmed feed at each point [m/s] and the machining time of the feed moves [s],
+    /// when every point comes from a toolpath (Excel-interchange rows carry no feed).
+    pub feed: Option<Vec<f64>>,
+    pub process_time: Option<f64>,
 }
 
 /// Whether a program is the Excel interchange (by extension).
@@ -155,7 +159,14 @@ pub fn simulate_toolpath(
             summary.near_singularity
         ));
     }
-    Ok(Simulation { points: all, summary, warnings, model_seconds })
+    let (feed, process_time) = if toolpath.joint_series.is_empty() {
+        let feed: Vec<f64> = points.iter().map(|p| p.feed).collect();
+        let t = robomach::feed_schedule::process_time(points, &feed);
+        (Some(feed), Some(t))
+    } else {
+        (None, None)
+    };
+    Ok(Simulation { points: all, summary, warnings, model_seconds, feed, process_time })
 }
 
 /// Write the workbook and CSV files of a simulation into `dir`; returns the files written.
