@@ -1548,6 +1548,16 @@ mod tests {
     }
 
     #[test]
+    fn set_feed_keeps_its_precision_for_tiny_per_revolution_feeds() {
+        // From the fuzzer: 0.01 m/s at 110,000,005 rpm is 5.45e-6 mm/rev, which six decimals
+        // would round to 0.000005 (8 % off).
+        let src = "SPINDL/110000005,RPM\r\nFEDRAT/ 0.000005, MMPR\r\nGOTO/-100.0000,0.0000,1.0000\r\n";
+        let p = parse(src);
+        let (new, q) = rewrite_parse(&p, &edits(vec![(0, FeedEdit::Set(0.01))]));
+        assert!((tcp(&q.motions[0]) - 0.01).abs() < 1e-4 * 0.01, "{new}");
+    }
+
+    #[test]
     fn set_feed_inserts_and_restores_fedrat() {
         let p = parse(SAMPLE);
         // Motion 5 (GOTO/80,68 after the first arc) uses FEDRAT/1980 first used by motion 3.

@@ -322,10 +322,11 @@ impl NumberStyle {
         s
     }
 
-    /// A feed: this style's decimals, more if needed for a relative precision of 1e-4.
+    /// A feed: this style's decimals, more if needed for a relative precision of 1e-4 (up to
+    /// 12 decimals, for tiny per-revolution feeds at high spindle speeds: a fuzzer finding).
     pub fn format_feed(&self, v: f64) -> String {
         let mut d = self.decimals.min(9);
-        while d < 6 {
+        while d < 12 {
             let scale = 10f64.powi(d as i32);
             if ((v * scale).round() / scale - v).abs() <= 1e-4 * v.abs() {
                 break;
