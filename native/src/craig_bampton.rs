@@ -327,6 +327,11 @@ impl Superelement {
     /// This equals `T' C T` of Eq. 8 applied to the full FE model with the kept modes (since
     /// `T' M (T Phi_r) = M_r Phi_r`), and gives each fixed-interface mode exactly the damping ratio
     /// zeta_k. `zeta`: one ratio per mode, or a single value for all.
+    ///
+    /// Caveat: the fixed-interface modes are not M-orthogonal to the link's rigid-body motion
+    /// (`M_bm != 0`), so this matrix also damps a rigid motion of the whole link. In an assembled
+    /// robot that overdamps the arm modes; `multibody_assembly` therefore damps only the modal
+    /// coordinates (`diag(0, D)`), the damping of a link clamped at its interfaces.
     pub fn damping_matrix(&self, zeta: &[f64]) -> Result<DMatrix<f64>, CbError> {
         let (nb, nm) = (self.n_boundary(), self.n_modes());
         if !(zeta.len() == nm || zeta.len() == 1) || zeta.iter().any(|z| !z.is_finite() || *z < 0.0) {
