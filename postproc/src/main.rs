@@ -64,40 +64,7 @@ enum Command {
     },
     /// Rewrite a robot or NC program (INFORM, KRL, RAPID, Fanuc LS, G-code, APT) without
     /// optimization: new feeds, a new workpiece placement, pages; every other byte is kept.
-    Rewrite {
-        /// The program (called jobs, the KRL .dat and subprograms are read beside it).
-        program: PathBuf,
-        /// Job file: controller settings ([program]), table and the current placement.
-        #[arg(long)]
-        job: Option<PathBuf>,
-        /// Multiply the feed of the selected cutting motions by this factor.
-        #[arg(long)]
-        feed_scale: Option<f64>,
-        /// Set the feed of the selected cutting motions [mm/min].
-        #[arg(long)]
-        feed_mm_min: Option<f64>,
-        /// Only these motions (1-based, execution order), e.g. 5-40.
-        #[arg(long)]
-        motions: Option<String>,
-        /// Only motions whose statement is on these lines of the main file, e.g. 120-300.
-        #[arg(long)]
-        lines: Option<String>,
-        /// New workpiece placement on the table [mm]: x,y,z (needs --job).
-        #[arg(long, allow_hyphen_values = true)]
-        placement_mm: Option<String>,
-        /// New rotation of the workpiece about the table z axis [deg] (with --placement-mm).
-        #[arg(long, allow_hyphen_values = true)]
-        rotation_deg: Option<f64>,
-        /// Split into pages (a main program calling them) above this many lines per file.
-        #[arg(long)]
-        max_lines_per_page: Option<usize>,
-        /// Output file, or directory for multi-file programs (never the original's).
-        #[arg(short = 'o', long)]
-        out: Option<PathBuf>,
-        /// Overwrite the original files, writing a backup (.bak) of each first.
-        #[arg(long)]
-        in_place: bool,
-    },
+    Rewrite(RewriteArgs),
     /// Eq. 15 stiffness maps on a grid above the rotary table.
     StiffnessMap {
         /// Take robot, cell and TCP from this job file (default: the GP225 demo cell).
@@ -166,34 +133,60 @@ enum Command {
     Materials,
 }
 
-#[allow(clippy::too_many_arguments)]
-fn rewrite_request(
+/// The arguments of `robomach rewrite`.
+#[derive(clap::Args, Debug)]
+struct RewriteArgs {
+    /// The program (called jobs, the KRL .dat and subprograms are read beside it).
     program: PathBuf,
+    /// Job file: controller settings ([program]), table and the current placement.
+    #[arg(long)]
     job: Option<PathBuf>,
+    /// Multiply the feed of the selected cutting motions by this factor.
+    #[arg(long)]
     feed_scale: Option<f64>,
+    /// Set the feed of the selected cutting motions [mm/min].
+    #[arg(long)]
     feed_mm_min: Option<f64>,
+    /// Only these motions (1-based, execution order), e.g. 5-40.
+    #[arg(long)]
     motions: Option<String>,
+    /// Only motions whose statement is on these lines of the main file, e.g. 120-300.
+    #[arg(long)]
     lines: Option<String>,
+    /// New workpiece placement on the table [mm]: x,y,z (needs --job).
+    #[arg(long, allow_hyphen_values = true)]
     placement_mm: Option<String>,
+    /// New rotation of the workpiece about the table z axis [deg] (with --placement-mm).
+    #[arg(long, allow_hyphen_values = true)]
     rotation_deg: Option<f64>,
+    /// Split into pages (a main program calling them) above this many lines per file.
+    #[arg(long)]
     max_lines_per_page: Option<usize>,
+    /// Output file, or directory for multi-file programs (never the original's).
+    #[arg(short = 'o', long)]
     out: Option<PathBuf>,
+    /// Overwrite the original files, writing a backup (.bak) of each first.
+    #[arg(long)]
     in_place: bool,
-) -> Result<robomach_postproc::rewrite_command::RewriteRequest, String> {
-    use robomach_postproc::rewrite_command::{NumberRange, RewriteRequest};
-    Ok(RewriteRequest {
-        program,
-        job,
-        feed_scale,
-        feed_mm_min,
-        motions: motions.map(|m| NumberRange::parse("--motions", &m)).transpose()?,
-        lines: lines.map(|l| NumberRange::parse("--lines", &l)).transpose()?,
-        placement_mm: placement_mm.map(|p| cli::parse_list::<3>("--placement-mm", &p)).transpose()?,
-        rotation_deg,
-        max_lines_per_page,
-        out,
-        in_place,
-    })
+}
+
+impl RewriteArgs {
+    fn request(self) -> Result<robomach_postproc::rewrite_command::RewriteRequest, String> {
+        use robomach_postproc::rewrite_command::{NumberRange, RewriteRequest};
+        Ok(RewriteRequest {
+            program: self.program,
+            job: self.job,
+            feed_scale: self.feed_scale,
+            feed_mm_min: self.feed_mm_min,
+            motions: self.motions.map(|m| NumberRange::parse("--motions", &m)).transpose()?,
+            lines: self.lines.map(|l| NumberRange::parse("--lines", &l)).transpose()?,
+            placement_mm: self.placement_mm.map(|p| cli::parse_list::<3>("--placement-mm", &p)).transpose()?,
+            rotation_deg: self.rotation_deg,
+            max_lines_per_page: self.max_lines_per_page,
+            out: self.out,
+            in_place: self.in_place,
+        })
+    }
 }
 
 /// The dynamic model at a pose (`modes`, `frf`).
@@ -239,32 +232,7 @@ fn main() -> ExitCode {
         Command::Simulate { job, out, dynamic } => cli::simulate(&job, out.as_deref(), !args.quiet, dynamic.as_deref()),
         Command::Stiffness { job, q_deg, force_n } => cli::stiffness(job.as_deref(), &q_deg, &force_n),
         Command::Optimize { job, out } => cli::optimize(&job, out.as_deref(), !args.quiet),
-        Command::Rewrite {
-            program,
-            job,
-            feed_scale,
-            feed_mm_min,
-            motions,
-            lines,
-            placement_mm,
-            rotation_deg,
-            max_lines_per_page,
-            out,
-            in_place,
-        } => rewrite_request(
-            program,
-            job,
-            feed_scale,
-            feed_mm_min,
-            motions,
-            lines,
-            placement_mm,
-            rotation_deg,
-            max_lines_per_page,
-            out,
-            in_place,
-        )
-        .and_then(|r| cli::rewrite(&r)),
+        Command::Rewrite(args) => args.request().and_then(|r| cli::rewrite(&r)),
         Command::StiffnessMap { job, box_mm, spacing_mm, best_spin, out } => {
             cli::stiffness_map(job.as_deref(), &box_mm, spacing_mm, best_spin, &out, !args.quiet)
         }
