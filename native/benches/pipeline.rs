@@ -14,7 +14,7 @@
 
 use criterion::{Criterion, SamplingMode, Throughput, criterion_group, criterion_main};
 use nalgebra::Vector3;
-use robomach::cell::{Cell, Placement, RotaryTable, tcp_along_flange_z};
+use robomach::cell::Cell;
 use robomach::deviation::PointStatus;
 use robomach::milling_forces::{CuttingConditions, Engagement, Material, MillingMode, Tool, force_history};
 use robomach::quasi_static::{DeviationModel, OperationForces, PathSettings, deviations, poses_along_path, summarize};
@@ -105,12 +105,7 @@ fn operation(c: &CuttingConditions) -> OperationForces {
 
 fn pipeline(c: &mut Criterion) {
     let robot = Robot::gp225();
-    let cell = Cell {
-        table: RotaryTable::level_at(1.9, 0.0, 0.65),
-        placement: Placement::default(),
-        tcp: tcp_along_flange_z(0.3),
-        tool_spin: 0.0,
-    };
+    let cell = Cell::default_demo();
     let model = match DeviationModel::new(&robot, &cell) {
         Ok(m) => m,
         Err(e) => panic!("model: {e}"),

@@ -10,7 +10,7 @@
 
 use criterion::{Criterion, SamplingMode, Throughput, criterion_group, criterion_main};
 use nalgebra::Vector3;
-use robomach::cell::{Cell, Placement, RotaryTable, tcp_along_flange_z};
+use robomach::cell::Cell;
 use robomach::joint_compliance::EQ15_FORCE;
 use robomach::robot::{Joints, Robot};
 use robomach::stiffness_map::{MapGrid, MapModel, MapSettings, MapStatus, stiffness_map};
@@ -29,12 +29,7 @@ fn process_cpu_s() -> f64 {
 
 fn bench(c: &mut Criterion) {
     let robot = Robot::gp225();
-    let cell = Cell {
-        table: RotaryTable::level_at(1.9, 0.0, 0.65),
-        placement: Placement::default(),
-        tcp: tcp_along_flange_z(0.3),
-        tool_spin: 0.0,
-    };
+    let cell = Cell::default_demo();
     let model = match MapModel::new(&robot, &cell) {
         Ok(m) => m,
         Err(e) => panic!("map model: {e}"),

@@ -81,6 +81,17 @@ pub struct Cell {
 }
 
 impl Cell {
+    /// The demo and default cell of data.md: level table centred at (1900, 0, 650) mm in the robot
+    /// base, workpiece at the table origin, a 300 mm tool along the flange z axis, no tool spin.
+    pub fn default_demo() -> Self {
+        Cell {
+            table: RotaryTable::level_at(1.9, 0.0, 0.65),
+            placement: Placement::default(),
+            tcp: tcp_along_flange_z(0.3),
+            tool_spin: 0.0,
+        }
+    }
+
     /// TCP frame `T_6_tool`.
     pub fn tcp_frame(&self) -> Frame {
         Frame::from(&self.tcp)

@@ -83,7 +83,7 @@ pub fn compensate(
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use crate::cell::{Cell, Placement, RotaryTable, tcp_along_flange_z};
+    use crate::cell::Cell;
     use crate::milling_forces::{CuttingConditions, Engagement, Material, MillingMode, Tool, force_history};
     use crate::robot::{Joints, Robot};
     use crate::toolpath::{MotionKind, PathVertex, resample};
@@ -91,12 +91,7 @@ mod tests {
     #[test]
     fn compensated_path_lands_on_the_nominal_path() {
         let robot = Robot::gp225();
-        let cell = Cell {
-            table: RotaryTable::level_at(1.9, 0.0, 0.65),
-            placement: Placement::default(),
-            tcp: tcp_along_flange_z(0.3),
-            tool_spin: 0.0,
-        };
+        let cell = Cell::default_demo();
         let model = DeviationModel::new(&robot, &cell).unwrap();
         let v = |x: f64, y: f64, kind: MotionKind| PathVertex {
             position: Vector3::new(x, y, 0.0),

@@ -358,7 +358,7 @@ mod tests {
         assert!(c[0] != c[3] && c[3] != c[6] && c[0] != c[6]);
     }
 
-    use crate::cell::{Cell, Placement, RotaryTable, tcp_along_flange_z};
+    use crate::cell::Cell;
     use crate::milling_forces::{CuttingConditions, Engagement, Material, MillingMode, Tool, force_history};
     use crate::quasi_static::{PathSettings, deviations, poses_along_path};
     use crate::robot::{Joints, Robot};
@@ -368,12 +368,7 @@ mod tests {
     /// D16 in Al 7075, a_p 10, a_e 1, climb, 11000 rpm, 1980 mm/min.
     fn setup() -> (Robot, DeviationModel, Vec<ClPoint>, Vec<PathPose>, Vec<Option<OperationForces>>) {
         let robot = Robot::gp225();
-        let cell = Cell {
-            table: RotaryTable::level_at(1.9, 0.0, 0.65),
-            placement: Placement::default(),
-            tcp: tcp_along_flange_z(0.3),
-            tool_spin: 0.0,
-        };
+        let cell = Cell::default_demo();
         let model = DeviationModel::new(&robot, &cell).unwrap();
         let v = |x: f64, y: f64, kind: MotionKind, motion: usize| PathVertex {
             position: Vector3::new(x, y, 0.0),

@@ -403,17 +403,11 @@ mod tests {
 
     #[test]
     fn optimizer_is_at_least_as_good_as_the_published_rule() {
-        use crate::cell::{RotaryTable, tcp_along_flange_z};
         use crate::milling_forces::{CuttingConditions, Material, Tool, force_history};
         use crate::robot::Joints;
         use crate::toolpath::{PathVertex, resample};
         let robot = Robot::gp225();
-        let cell = Cell {
-            table: RotaryTable::level_at(1.9, 0.0, 0.65),
-            placement: Placement::default(),
-            tcp: tcp_along_flange_z(0.3),
-            tool_spin: 0.0,
-        };
+        let cell = Cell::default_demo();
         let v = |x: f64, y: f64, kind: MotionKind| PathVertex {
             position: Vector3::new(x, y, 0.0),
             tool_axis: Vector3::z_axis(),

@@ -203,13 +203,7 @@ pub fn stiffness_map(
             (j.robot, j.cell, j.path)
         }
         None => {
-            let table = robomach::cell::RotaryTable::level_at(1.9, 0.0, 0.65);
-            let cell = robomach::cell::Cell {
-                table,
-                placement: Default::default(),
-                tcp: robomach::cell::tcp_along_flange_z(0.3),
-                tool_spin: 0.0,
-            };
+            let cell = robomach::cell::Cell::default_demo();
             let home = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
             (Robot::gp225(), cell, robomach::quasi_static::PathSettings { home, ..Default::default() })
         }

@@ -516,12 +516,7 @@ mod tests {
 
     #[test]
     fn placement_edit_is_the_part_frame_before_and_after() {
-        let cell = Cell {
-            table: robomach::cell::RotaryTable::level_at(1.9, 0.0, 0.65),
-            placement: Default::default(),
-            tcp: robomach::cell::tcp_along_flange_z(0.3),
-            tool_spin: 0.0,
-        };
+        let cell = robomach::cell::Cell::default_demo();
         assert!(placement_edit(&cell, &cell).is_none());
         let moved = Cell { placement: robomach::cell::Placement { x: 0.1, y: -0.05, z: 0.02, rotation: 0.3 }, ..cell };
         let e = placement_edit(&cell, &moved).unwrap();

@@ -9,7 +9,7 @@ use crate::nc::motion_toolpath::{ToolpathContext, motions_to_toolpath};
 use crate::nc::registry::read_program;
 use crate::nc::{FeedEdit, NcOptions, ProgramEdits};
 use crate::program_rewrite::{Destination, placement_edit, rewrite_program, write_rewritten};
-use robomach::cell::{Cell, Placement, RotaryTable, tcp_along_flange_z};
+use robomach::cell::{Cell, Placement};
 use robomach::kinematics::Chain;
 use robomach::robot::Robot;
 use robomach::toolpath::MotionKind;
@@ -71,17 +71,6 @@ pub struct RewriteRequest {
     pub in_place: bool,
 }
 
-/// The default cell when no job is given (GP225, table at (1900, 0, 650) mm, 300 mm tool):
-/// only used for the lengths of joint-target motions.
-fn default_cell() -> Cell {
-    Cell {
-        table: RotaryTable::level_at(1.9, 0.0, 0.65),
-        placement: Placement::default(),
-        tcp: tcp_along_flange_z(0.3),
-        tool_spin: 0.0,
-    }
-}
-
 /// Run `robomach rewrite`; returns the text the CLI prints.
 pub fn rewrite(req: &RewriteRequest, load_job: &dyn Fn(&Path) -> Result<Job, String>) -> Result<String, String> {
     let destination = match (&req.out, req.in_place) {
@@ -117,7 +106,7 @@ pub fn rewrite(req: &RewriteRequest, load_job: &dyn Fn(&Path) -> Result<Job, Str
     let options = job.as_ref().map_or_else(NcOptions::default, |j| j.nc_options.clone());
     let program = read_program(&req.program, &options).map_err(|e| e.to_string())?;
     let robot = job.as_ref().map_or_else(Robot::gp225, |j| j.robot.clone());
-    let cell = job.as_ref().map_or_else(default_cell, |j| j.cell);
+    let cell = job.as_ref().map_or_else(Cell::default_demo, |j| j.cell);
     let mut edits = ProgramEdits { max_lines_per_file: req.max_lines_per_page, ..ProgramEdits::default() };
     // Feeds: the programmed TCP feed of each cutting motion, from the motion model.
     if req.feed_scale.is_some() || req.feed_mm_min.is_some() {
@@ -423,7 +412,7 @@ mod tests {
         let dir = scratch("ranges");
         let path = samples().join("gcode/bracket-finish.nc");
         let before = read_program(&path, &NcOptions::default()).unwrap();
-        let cell = default_cell();
+        let cell = Cell::default_demo();
         let f0 = cutting_feeds(&before, &cell);
         // Lines 19-21 of the file: N120 .. N140.
         let out = dir.join("lines.nc");
