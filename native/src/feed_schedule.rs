@@ -1,12 +1,17 @@
 //! Feed-rate scheduling (digital-model.md section 6.3).
 //!
-//! - [`published_schedule`]: the published algorithm (Eq. 17): two-stage clustering of the
-//!   toolpath points (1-D k-means on the predicted deviation, then contiguous runs along the
+//! - [`published_pass`]: one pass of the published algorithm (Eq. 17): two-stage clustering of
+//!   the toolpath points (1-D k-means on the predicted deviation, then contiguous runs along the
 //!   path); clusters above the upper tolerance get `FR_new = FR_old * F_max_desired /
 //!   F_max_applied` (force along robot y; `F_max_desired = tolerance * K_y`, the cluster's
 //!   smallest Eq. 15 y stiffness), clusters below the lower limit get +50 % of the initial feed.
 //!   `F_max_applied` is the largest y force of the cluster, period-mean or peak to match the
 //!   deviation the tolerance is checked against ([`ToleranceMetric`]).
+//! - [`published_schedule`]: Eq. 17 as a planner runs it: pass, re-predict, pass again on the
+//!   clusters still outside the band, up to [`PublishedSettings::passes`]. One pass removes
+//!   little when edge forces are a large part of the force (`F = F_edge + f_z F_cut`: Eq. 17
+//!   assumes `F` proportional to the feed, so lowering the feed by `F_des / F_app` leaves the
+//!   force above `F_des`); each further pass removes a fixed share of the remaining excess.
 //! - [`linear_schedule`]: ours. The milling force is affine in the feed per tooth
 //!   (`F = F_edge + f_z F_cut`, section 5), so the quasi-static mean deviation is too:
 //!   `d(f_z) = C R (F_edge + f_z F_cut)` (Eq. 10-11 with the linear compliance `C`). Each point
@@ -213,6 +218,26 @@ pub struct PublishedSettings {
     /// Deviation checked against the tolerances; with the peak, `F_max_applied` is the largest
     /// peak y force, with the mean the largest period-mean y force.
     pub metric: ToleranceMetric,
+    /// Most Eq. 17 passes of [`published_schedule`] (1: the equation applied once).
+    pub passes: usize,
+}
+
+/// What one pass of [`published_schedule`] gave (re-predicted at its feeds).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PassRecord {
+    /// Cutting points whose deviation is above the upper tolerance.
+    pub above_tolerance: usize,
+    /// Machining time of the feed moves [s] ([`process_time`]).
+    pub process_time: f64,
+}
+
+/// The published schedule and its passes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PublishedRun {
+    /// The schedule after the last pass.
+    pub schedule: FeedSchedule,
+    /// Before any pass (index 0), then after each pass.
+    pub passes: Vec<PassRecord>,
 }
 
 /// 1-D k-means with quantile initialisation (deterministic); returns the class of each value.
@@ -245,12 +270,15 @@ pub fn kmeans_1d(values: &[f64], k: usize) -> Vec<usize> {
     class
 }
 
-/// The published feed-rate scheduling (Eq. 17) from a quasi-static run. `initial_feed` [m/s]
-/// per point (the programmed feeds); clusters are contiguous runs of cutting points of one
+/// One pass of the published feed-rate scheduling (Eq. 17) from a quasi-static run at the
+/// points' current feeds (`points[i].feed` [m/s], `deviations` predicted at them);
+/// `initial_feed` [m/s] per point is the user's programmed feed (the +50 % step of the clusters
+/// below the lower limit is a share of it). Clusters are contiguous runs of cutting points of one
 /// deviation class. Feeds are clipped to the tool's feed-per-tooth range.
-pub fn published_schedule(
+pub fn published_pass(
     model: &DeviationModel,
     points: &[ClPoint],
+    initial_feed: &[f64],
     deviations: &[PointDeviation],
     ops: &[Option<OperationForces>],
     settings: &PublishedSettings,
@@ -304,7 +332,7 @@ pub fn published_schedule(
             }
         } else if d_max < settings.lower {
             for i in run.clone() {
-                feed[i] = points[i].feed * 1.5;
+                feed[i] = points[i].feed + 0.5 * initial_feed.get(i).copied().unwrap_or(points[i].feed);
                 limited_by[i] = FeedLimit::Tolerance;
             }
         }
@@ -325,6 +353,51 @@ pub fn published_schedule(
         }
     }
     FeedSchedule { feed, limited_by }
+}
+
+/// The published scheduling as a planner runs it: an Eq. 17 pass ([`published_pass`]) on the
+/// quasi-static prediction, the prediction repeated at the new feeds, and another pass, until
+/// the prediction has no cluster outside the band that a pass changes (every feed within 1e-9
+/// of the previous pass) or after `settings.passes` passes. `points` carry the user's initial
+/// feeds [m/s]; `poses` are theirs ([`crate::quasi_static::poses_along_path`], independent of
+/// the feed).
+pub fn published_schedule(
+    model: &DeviationModel,
+    points: &[ClPoint],
+    poses: &[PathPose],
+    ops: &[Option<OperationForces>],
+    settings: &PublishedSettings,
+    limits: &FeedLimits,
+) -> PublishedRun {
+    let initial: Vec<f64> = points.iter().map(|p| p.feed).collect();
+    let record = |d: &[PointDeviation], feed: &[f64]| PassRecord {
+        above_tolerance: d
+            .iter()
+            .filter(|d| d.cutting && d.status.has_deviation() && d.magnitude(settings.metric) > settings.upper)
+            .count(),
+        process_time: process_time(points, feed),
+    };
+    let mut current = points.to_vec();
+    let mut dev = crate::quasi_static::deviations(model, &current, poses, ops, &|_, _| {});
+    let mut passes = vec![record(&dev, &initial)];
+    let mut schedule = FeedSchedule { feed: initial.clone(), limited_by: vec![FeedLimit::Unchanged; points.len()] };
+    for _ in 0..settings.passes.max(1) {
+        let next = published_pass(model, &current, &initial, &dev, ops, settings, limits);
+        let changed = next.feed.iter().zip(&current).any(|(a, p)| (a - p.feed).abs() > 1e-9 * p.feed.abs());
+        if !changed && passes.len() > 1 {
+            break;
+        }
+        for (p, &f) in current.iter_mut().zip(&next.feed) {
+            p.feed = f;
+        }
+        dev = crate::quasi_static::deviations(model, &current, poses, ops, &|_, _| {});
+        passes.push(record(&dev, &next.feed));
+        schedule = next;
+        if !changed {
+            break;
+        }
+    }
+    PublishedRun { schedule, passes }
 }
 
 /// Apply a schedule to the toolpath points (a new toolpath with the scheduled feeds).
@@ -472,9 +545,15 @@ mod tests {
         let above =
             |v: &[PointDeviation], upper: f64| v.iter().filter(|d| d.cutting && d.deviation_base.mean.norm() > upper).count();
         // Lowering: an upper tolerance inside the deviation range, no lower limit.
-        let lowering =
-            PublishedSettings { upper: lo + 0.7 * (hi - lo), lower: 0.0, classes: 4, metric: ToleranceMetric::PeriodMean };
-        let s = published_schedule(&model, &points, &before, &ops, &lowering, &limits());
+        let lowering = PublishedSettings {
+            upper: lo + 0.7 * (hi - lo),
+            lower: 0.0,
+            classes: 4,
+            metric: ToleranceMetric::PeriodMean,
+            passes: 1,
+        };
+        let initial: Vec<f64> = points.iter().map(|p| p.feed).collect();
+        let s = published_pass(&model, &points, &initial, &before, &ops, &lowering, &limits());
         let mut lowered = 0;
         for ((d, f), p) in before.iter().zip(&s.feed).zip(&points) {
             assert!(*f <= p.feed, "only clusters above the tolerance change here");
@@ -491,13 +570,59 @@ mod tests {
             above(&after, lowering.upper)
         );
         // Raising: clusters whose largest deviation is below the lower limit get +50 % of the feed.
-        let raising =
-            PublishedSettings { upper: 2.0 * hi, lower: lo + 0.35 * (hi - lo), classes: 4, metric: ToleranceMetric::PeriodMean };
-        let s = published_schedule(&model, &points, &before, &ops, &raising, &limits());
+        let raising = PublishedSettings {
+            upper: 2.0 * hi,
+            lower: lo + 0.35 * (hi - lo),
+            classes: 4,
+            metric: ToleranceMetric::PeriodMean,
+            passes: 1,
+        };
+        let s = published_pass(&model, &points, &initial, &before, &ops, &raising, &limits());
         let raised: Vec<(f64, f64)> =
             s.feed.iter().zip(&points).filter(|(f, p)| **f > p.feed).map(|(f, p)| (*f, p.feed)).collect();
         assert!(!raised.is_empty());
         assert!(raised.iter().all(|(f, p)| (f / p - 1.5).abs() < 1e-12));
+    }
+
+    /// The loop: the first record is the initial prediction, each record equals an independent
+    /// re-prediction at that pass's feeds, and passes lower the violations (here the edge forces
+    /// are small, so the loop removes at least as many as one pass).
+    #[test]
+    fn published_schedule_repeats_passes_on_re_predicted_deviations() {
+        let (_, model, points, poses, ops) = setup();
+        let before = deviations(&model, &points, &poses, &ops, &|_, _| {});
+        let mags: Vec<f64> = before.iter().filter(|d| d.cutting).map(|d| d.deviation_base.mean.norm()).collect();
+        let (lo, hi) = (mags.iter().cloned().fold(f64::INFINITY, f64::min), mags.iter().cloned().fold(0.0, f64::max));
+        let settings = PublishedSettings {
+            upper: lo + 0.7 * (hi - lo),
+            lower: 0.0,
+            classes: 4,
+            metric: ToleranceMetric::PeriodMean,
+            passes: 5,
+        };
+        let count =
+            |v: &[PointDeviation]| v.iter().filter(|d| d.cutting && d.deviation_base.mean.norm() > settings.upper).count();
+        let run = published_schedule(&model, &points, &poses, &ops, &settings, &limits());
+        assert!(run.passes.len() >= 2 && run.passes.len() <= 6);
+        assert_eq!(run.passes[0].above_tolerance, count(&before));
+        let initial: Vec<f64> = points.iter().map(|p| p.feed).collect();
+        assert!((run.passes[0].process_time - process_time(&points, &initial)).abs() < 1e-12);
+        // Replay the passes by hand.
+        let mut current = points.clone();
+        let mut dev = before;
+        for record in &run.passes[1..] {
+            let s = published_pass(&model, &current, &initial, &dev, &ops, &settings, &limits());
+            current = with_feeds(&current, &s);
+            dev = deviations(&model, &current, &poses, &ops, &|_, _| {});
+            assert_eq!(record.above_tolerance, count(&dev));
+        }
+        assert_eq!(run.schedule.feed, current.iter().map(|p| p.feed).collect::<Vec<_>>());
+        let last = run.passes.last().unwrap().above_tolerance;
+        assert!(last <= run.passes[1].above_tolerance && last < run.passes[0].above_tolerance);
+        // No lower limit here: no feed is raised.
+        for (f, p) in run.schedule.feed.iter().zip(&points) {
+            assert!(*f <= p.feed * (1.0 + 1e-12));
+        }
     }
 
     #[test]

@@ -134,6 +134,9 @@ pub struct OptimizeSpec {
     pub lower_limit_mm: Option<f64>,
     /// Deviation classes of the published clustering (default 4).
     pub clusters: Option<usize>,
+    /// Most Eq. 17 passes of the published schedule, each on the re-predicted deviations
+    /// (default PUBLISHED_PASSES; 1 applies the equation once).
+    pub published_passes: Option<usize>,
     /// Tool feed-per-tooth range [mm] (default [0.01, 0.2]).
     pub feed_per_tooth_mm: Option<[f64; 2]>,
     /// TCP acceleration limit [m/s^2] (default 2; the GP225's are not published).
@@ -143,6 +146,9 @@ pub struct OptimizeSpec {
     /// Compute a deflection-compensated toolpath (default true).
     pub compensate: Option<bool>,
 }
+
+/// Default number of Eq. 17 passes of the published schedule (`[optimize] published_passes`).
+pub const PUBLISHED_PASSES: usize = 8;
 
 /// Optimization settings in SI.
 #[derive(Debug, Clone, PartialEq)]
@@ -159,6 +165,8 @@ pub struct OptimizeSettings {
     pub lower: f64,
     /// Clusters of the published schedule.
     pub clusters: usize,
+    /// Most Eq. 17 passes of the published schedule.
+    pub published_passes: usize,
     /// Feed limits.
     pub limits: robomach::feed_schedule::FeedLimits,
     /// Compensation on/off.
@@ -801,6 +809,11 @@ fn optimize_settings(o: &OptimizeSpec, tolerance: f64) -> Result<OptimizeSetting
         upper,
         lower,
         clusters: o.clusters.unwrap_or(4).max(1),
+        published_passes: match o.published_passes {
+            Some(0) => return Err("optimize.published_passes: expected at least 1 pass, got 0".into()),
+            Some(n) => n,
+            None => PUBLISHED_PASSES,
+        },
         limits: robomach::feed_schedule::FeedLimits { feed_per_tooth: fz, tcp_acceleration: accel, joint_speed_fraction: frac },
         compensate: o.compensate.unwrap_or(true),
     })

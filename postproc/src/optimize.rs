@@ -73,6 +73,18 @@ fn cell_of(job: &Job, c: &Candidate) -> Cell {
     Cell { placement: c.placement, tool_spin: c.tool_spin, ..job.cell }
 }
 
+/// The job's settings of the published schedule (Eq. 17).
+fn published_settings(job: &Job) -> PublishedSettings {
+    let s = &job.optimize;
+    PublishedSettings {
+        upper: s.upper,
+        lower: s.lower,
+        classes: s.clusters,
+        metric: job.tolerance_metric,
+        passes: s.published_passes,
+    }
+}
+
 /// Run the whole optimization of a job.
 pub fn optimize(job: &Job, show_progress: bool) -> Result<Optimization, RunError> {
     let toolpath = build_toolpath(job)?;
@@ -109,15 +121,18 @@ pub fn optimize(job: &Job, show_progress: bool) -> Result<Optimization, RunError
             let cell = cell_of(job, &e.candidate);
             let model = DeviationModel::new(&job.robot, &cell).map_err(err)?;
             let poses = poses_along_path(&model, &points, &job.path);
-            let d = robomach::quasi_static::deviations(&model, &points, &poses, &toolpath.operations, &|_, _| {});
-            let sched: FeedSchedule = published_schedule(
-                &model,
-                &points,
-                &d,
-                &toolpath.operations,
-                &PublishedSettings { upper: s.upper, lower: s.lower, classes: s.clusters, metric: job.tolerance_metric },
-                &limits,
-            );
+            let run = published_schedule(&model, &points, &poses, &toolpath.operations, &published_settings(job), &limits);
+            if let (Some(first), Some(last)) = (run.passes.first(), run.passes.last()) {
+                notes.push(format!(
+                    "Published schedule: {} Eq. 17 passes, points above tolerance {} -> {}, feed-move time {:.2} -> {:.2} s",
+                    run.passes.len() - 1,
+                    first.above_tolerance,
+                    last.above_tolerance,
+                    first.process_time,
+                    last.process_time
+                ));
+            }
+            let sched: FeedSchedule = run.schedule;
             Some(plan(job, "published (Eq. 16 + maps, Eq. 17)", cell, &toolpath, sched.feed)?)
         }
         None => {
@@ -487,6 +502,7 @@ fn add_feed_charts(ws: &mut rust_xlsxwriter::Worksheet, o: &Optimization) -> Res
 mod tests {
     use super::*;
     use crate::demo::{TestPart, demo_gcode};
+    use robomach::feed_schedule::published_pass;
 
     /// The published case 2 (data.md section 5): 10 mm end mill, climb, 15915 rpm, 2500 mm/min,
     /// a_p 10, a_e 1.5; feed scheduling with the upper tolerance 1.5 mm and the lower limit
@@ -503,154 +519,143 @@ mod tests {
         Job::from_toml(&toml, &dir.join("case2.toml"), dir, &no_urdf).unwrap()
     }
 
-    /// Case 2 with data.md's Al 7075 coefficients, the faithful reading of Eq. 17
-    /// (digital-model.md 6.3: one pass, clusters above the upper tolerance scaled by
-    /// F_max_desired / F_max_applied with the peak y force and the Eq. 15 y stiffness) on the
-    /// period-peak deviation. What holds: Eq. 17 lowers the violating clusters, time grows, no
-    /// more points violate. It does NOT halve them as published (298 -> 288 at +29 % on the
-    /// first table position): Eq. 17 assumes force proportional to feed, but here the edge
-    /// forces (K_te a_p = 277 N per tooth, 38 % of the peak tangential force) do not scale with
-    /// the feed, so one pass removes only a part of the excess. Our linear schedule, which
-    /// models F = F_edge + f_z F_cut, removes every violation a feed can remove: each point
-    /// still above the tolerance is one where even the tool's minimum feed per tooth violates
-    /// it (the edge forces alone deflect the tool beyond 1.5 mm at the peak).
+    /// Case 2 (data.md section 5) at table (1700, 0, 700), tolerance 1.5 mm on the period-peak
+    /// deviation, lower limit 0.75 mm: the published behaviour (digital-model.md 6.3: violations
+    /// fall by about half or more, process time grows, the feed alone cannot remove them all).
+    /// - One Eq. 17 pass removes few (211 -> 204): Eq. 17 scales the feed by `F_des / F_app` as if
+    ///   the force were proportional to it, but the edge forces (K_te a_p = 277 N per tooth with
+    ///   data.md's Al 7075 coefficients) do not scale, so the new force stays above `F_des`.
+    /// - The published loop (8 passes on re-predicted deviations) leaves 54 (-74 %) at +21 %
+    ///   time; each pass removes a share of the remaining excess, and a cluster's largest
+    ///   deviation approaches the tolerance from above, so some always remain.
+    /// - Ours (linear force model, time-optimal) removes all of them and is faster than the
+    ///   initial plan (it raises the feed where the deviation allows).
+    ///
+    /// The pass records are re-checked by re-simulating the schedule through `simulate`.
     #[test]
-    fn case2_published_schedule_lowers_feeds_and_the_linear_schedule_removes_what_a_feed_can() {
+    fn case2_published_loop_about_halves_violations_and_the_linear_schedule_removes_them() {
         let dir = std::env::temp_dir().join(format!("robomach-case2-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        for table in ["2100, 0, 650", "2450, 0, 400"] {
-            let job = case2_job(&dir, table);
-            let tp = build_toolpath(&job).unwrap();
-            let initial = plan(&job, "initial", job.cell, &tp, tp.points.iter().map(|p| p.feed).collect()).unwrap();
-            let model = DeviationModel::new(&job.robot, &job.cell).unwrap();
-            let s = &job.optimize;
-            let sched = published_schedule(
-                &model,
-                &tp.points,
-                &initial.simulation.points,
-                &tp.operations,
-                &PublishedSettings { upper: s.upper, lower: s.lower, classes: s.clusters, metric: job.tolerance_metric },
-                &s.limits,
-            );
-            for ((d, f), p) in initial.simulation.points.iter().zip(&sched.feed).zip(&tp.points) {
-                if d.cutting && d.magnitude(job.tolerance_metric) > s.upper {
-                    assert!(*f <= p.feed, "never raises a feed above the tolerance");
-                }
+        let job = case2_job(&dir, "1700, 0, 700");
+        let tp = build_toolpath(&job).unwrap();
+        let initial = plan(&job, "initial", job.cell, &tp, tp.points.iter().map(|p| p.feed).collect()).unwrap();
+        let model = DeviationModel::new(&job.robot, &job.cell).unwrap();
+        let poses = poses_along_path(&model, &tp.points, &job.path);
+        let s = &job.optimize;
+        let run = published_schedule(&model, &tp.points, &poses, &tp.operations, &published_settings(&job), &s.limits);
+        assert_eq!(run.passes.len(), 1 + crate::job::PUBLISHED_PASSES);
+        let n0 = initial.summary.above_tolerance;
+        assert_eq!(run.passes[0].above_tolerance, n0);
+        assert!(n0 > 100, "case 2 violates the tolerance here: {n0}");
+        let (first, last) = (run.passes[1], *run.passes.last().unwrap());
+        assert!(
+            first.above_tolerance < n0 && first.above_tolerance * 10 > n0 * 9,
+            "one pass removes few: {n0} -> {}",
+            first.above_tolerance
+        );
+        assert!(last.above_tolerance * 10 <= n0 * 6, "the loop removes about half or more: {n0} -> {}", last.above_tolerance);
+        assert!(last.above_tolerance > 0, "a cluster's largest deviation approaches the tolerance from above");
+        let grow = last.process_time / initial.process_time - 1.0;
+        assert!((0.05..0.6).contains(&grow), "time grows moderately: {grow}");
+        // The records agree with an independent re-simulation of the schedule.
+        let after = plan(&job, "eq17", job.cell, &tp, run.schedule.feed.clone()).unwrap();
+        assert_eq!(after.summary.above_tolerance, last.above_tolerance);
+        assert!((after.process_time - last.process_time).abs() < 1e-9 * last.process_time);
+        // A first pass never raises a feed where the deviation is above the tolerance.
+        let nominal: Vec<f64> = tp.points.iter().map(|p| p.feed).collect();
+        let pass = published_pass(
+            &model,
+            &tp.points,
+            &nominal,
+            &initial.simulation.points,
+            &tp.operations,
+            &published_settings(&job),
+            &s.limits,
+        );
+        for ((d, f), p) in initial.simulation.points.iter().zip(&pass.feed).zip(&tp.points) {
+            if d.cutting && d.magnitude(job.tolerance_metric) > s.upper {
+                assert!(*f <= p.feed, "never raises a feed above the tolerance");
             }
-            let after = plan(&job, "eq17", job.cell, &tp, sched.feed).unwrap();
-            assert!(after.summary.above_tolerance < initial.summary.above_tolerance, "some violations are removed");
-            assert!(after.process_time > initial.process_time, "time grows");
-            // Our schedule: fewer violations than Eq. 17, and only where no feed helps.
-            let poses = poses_along_path(&model, &tp.points, &job.path);
-            let max_speed: [f64; 6] = std::array::from_fn(|i| job.robot.joints[i].max_speed);
-            let lin =
-                linear_schedule(&model, &tp.points, &poses, &tp.operations, s.upper, job.tolerance_metric, &s.limits, &max_speed);
-            let ours = plan(&job, "linear", job.cell, &tp, lin.feed.clone()).unwrap();
-            assert!(ours.summary.above_tolerance < after.summary.above_tolerance);
-            for (d, why) in ours.simulation.points.iter().zip(&lin.limited_by) {
-                if d.cutting && d.magnitude(job.tolerance_metric) > s.upper {
-                    assert_eq!(*why, robomach::feed_schedule::FeedLimit::ToolMinimum, "a violation a lower feed could remove");
-                }
+        }
+        // Ours: no violation left, faster than the published loop.
+        let max_speed: [f64; 6] = std::array::from_fn(|i| job.robot.joints[i].max_speed);
+        let lin =
+            linear_schedule(&model, &tp.points, &poses, &tp.operations, s.upper, job.tolerance_metric, &s.limits, &max_speed);
+        let ours = plan(&job, "linear", job.cell, &tp, lin.feed).unwrap();
+        assert_eq!(ours.summary.above_tolerance, 0);
+        assert!(ours.process_time < last.process_time);
+        eprintln!(
+            "case 2 at (1700, 0, 700): above {n0} -> one pass {} -> {} passes {} (time {:.2} -> {:.2} s); linear {} ({:.2} s)",
+            first.above_tolerance,
+            run.passes.len() - 1,
+            last.above_tolerance,
+            initial.process_time,
+            last.process_time,
+            ours.summary.above_tolerance,
+            ours.process_time
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Case 2 where the robot is softer (table (2100, 0, 650), peak deviations up to 2.8 mm): most
+    /// of the excess is edge force, so neither schedule can halve the violations; ours removes every
+    /// violation a feed can remove (each one left is at the tool's minimum feed per tooth).
+    #[test]
+    fn case2_on_a_soft_placement_the_violations_left_are_at_the_minimum_feed() {
+        let dir = std::env::temp_dir().join(format!("robomach-case2s-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let job = case2_job(&dir, "2100, 0, 650");
+        let tp = build_toolpath(&job).unwrap();
+        let initial = plan(&job, "initial", job.cell, &tp, tp.points.iter().map(|p| p.feed).collect()).unwrap();
+        let model = DeviationModel::new(&job.robot, &job.cell).unwrap();
+        let poses = poses_along_path(&model, &tp.points, &job.path);
+        let s = &job.optimize;
+        let max_speed: [f64; 6] = std::array::from_fn(|i| job.robot.joints[i].max_speed);
+        let lin =
+            linear_schedule(&model, &tp.points, &poses, &tp.operations, s.upper, job.tolerance_metric, &s.limits, &max_speed);
+        let ours = plan(&job, "linear", job.cell, &tp, lin.feed.clone()).unwrap();
+        assert!(ours.summary.above_tolerance < initial.summary.above_tolerance);
+        assert!(ours.summary.above_tolerance * 2 > initial.summary.above_tolerance);
+        for (d, why) in ours.simulation.points.iter().zip(&lin.limited_by) {
+            if d.cutting && d.magnitude(job.tolerance_metric) > s.upper {
+                assert_eq!(*why, robomach::feed_schedule::FeedLimit::ToolMinimum, "a violation a lower feed could remove");
             }
-            eprintln!(
-                "case 2, table {table}: above tolerance {} -> Eq. 17 {} (time {:.2} -> {:.2} s), linear {} ({:.2} s)",
-                initial.summary.above_tolerance,
-                after.summary.above_tolerance,
-                initial.process_time,
-                after.process_time,
-                ours.summary.above_tolerance,
-                ours.process_time
-            );
         }
         let _ = std::fs::remove_dir_all(&dir);
     }
 
-    /// Other readings of Eq. 17 on case 2: repeated on the re-simulated deviations (up to six
-    /// passes) with the peak, or one pass with the period-mean deviation. Neither halves the
-    /// violations: repeated passes never add violations but cost far more time (peak: 298 ->
-    /// 242 at +186 % after six passes); with the period mean nothing violates 1.5 mm at all
-    /// (max 0.97 / 1.26 mm), so Eq. 17 only raises feeds (+50 % clusters below 0.75 mm).
+    /// The published schedule's passes on case 2 at several table positions (the table of the
+    /// issue-4 notes): `cargo test --release -p robomach-postproc --lib case2_published_passes_by_placement -- --ignored --nocapture`.
     #[test]
-    #[ignore = "24 quasi-static runs (about a minute in debug); the figures are in the optimize notes of issue 4"]
-    fn case2_other_readings_of_eq17_do_not_halve_either() {
-        let dir = std::env::temp_dir().join(format!("robomach-case2x-{}", std::process::id()));
+    #[ignore = "a table of figures for the notes (about a minute in debug), not a check"]
+    fn case2_published_passes_by_placement() {
+        let dir = std::env::temp_dir().join(format!("robomach-case2t-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        for metric in ["peak", "mean"] {
-            for table in ["2100, 0, 650", "2450, 0, 400"] {
-                let mut job = case2_job(&dir, table);
-                job.tolerance_metric = if metric == "peak" {
-                    robomach::deviation::ToleranceMetric::PeriodPeak
-                } else {
-                    robomach::deviation::ToleranceMetric::PeriodMean
-                };
-                let tp = build_toolpath(&job).unwrap();
-                let nominal: Vec<f64> = tp.points.iter().map(|p| p.feed).collect();
-                let initial = plan(&job, "initial", job.cell, &tp, nominal.clone()).unwrap();
-                let model = DeviationModel::new(&job.robot, &job.cell).unwrap();
-                let s = &job.optimize;
-                let settings =
-                    PublishedSettings { upper: s.upper, lower: s.lower, classes: s.clusters, metric: job.tolerance_metric };
-                let mut feed = nominal.clone();
-                let mut dev = initial.simulation.points.clone();
-                for it in 1..=6 {
-                    let pts: Vec<ClPoint> = tp.points.iter().zip(&feed).map(|(p, &f)| ClPoint { feed: f, ..*p }).collect();
-                    let sched = published_schedule(&model, &pts, &dev, &tp.operations, &settings, &s.limits);
-                    feed = sched.feed;
-                    let after = plan(&job, "eq17", job.cell, &tp, feed.clone()).unwrap();
-                    let dmax = after
-                        .simulation
-                        .points
-                        .iter()
-                        .filter(|d| d.cutting)
-                        .map(|d| d.magnitude(job.tolerance_metric))
-                        .fold(0.0, f64::max);
-                    eprintln!(
-                        "{metric} table {table} iteration {it}: above {} -> {}, time {:.2} -> {:.2} s (+{:.0} %), max |d| {:.3} -> {:.3} mm",
-                        initial.summary.above_tolerance,
-                        after.summary.above_tolerance,
-                        initial.process_time,
-                        after.process_time,
-                        100.0 * (after.process_time / initial.process_time - 1.0),
-                        initial
-                            .simulation
-                            .points
-                            .iter()
-                            .filter(|d| d.cutting)
-                            .map(|d| d.magnitude(job.tolerance_metric))
-                            .fold(0.0, f64::max)
-                            * 1e3,
-                        dmax * 1e3
-                    );
-                    assert!(
-                        after.summary.above_tolerance * 2 > initial.summary.above_tolerance
-                            || initial.summary.above_tolerance == 0
-                    );
-                    if metric == "mean" {
-                        assert_eq!(after.summary.above_tolerance, 0);
-                        assert!(after.process_time <= initial.process_time);
-                    } else {
-                        assert!(after.process_time > initial.process_time);
-                    }
-                    dev = after.simulation.points;
-                }
-                let poses = poses_along_path(&model, &tp.points, &job.path);
-                let max_speed: [f64; 6] = std::array::from_fn(|i| job.robot.joints[i].max_speed);
-                let lin = linear_schedule(
-                    &model,
-                    &tp.points,
-                    &poses,
-                    &tp.operations,
-                    s.upper,
-                    job.tolerance_metric,
-                    &s.limits,
-                    &max_speed,
-                );
-                let ours = plan(&job, "linear", job.cell, &tp, lin.feed).unwrap();
-                eprintln!(
-                    "{metric} table {table} linear: above {} -> {}, time {:.2} -> {:.2} s",
-                    initial.summary.above_tolerance, ours.summary.above_tolerance, initial.process_time, ours.process_time
-                );
-            }
+        for table in
+            ["2100, 0, 650", "2450, 0, 400", "1900, 400, 650", "1800, 0, 650", "1700, 0, 700", "1600, 0, 800", "1500, 0, 900"]
+        {
+            let job = case2_job(&dir, table);
+            let tp = build_toolpath(&job).unwrap();
+            let model = DeviationModel::new(&job.robot, &job.cell).unwrap();
+            let poses = poses_along_path(&model, &tp.points, &job.path);
+            let s = &job.optimize;
+            let run = published_schedule(&model, &tp.points, &poses, &tp.operations, &published_settings(&job), &s.limits);
+            let t0 = run.passes[0].process_time;
+            let passes: Vec<String> = run
+                .passes
+                .iter()
+                .map(|r| format!("{} ({:+.0} %)", r.above_tolerance, 100.0 * (r.process_time / t0 - 1.0)))
+                .collect();
+            let max_speed: [f64; 6] = std::array::from_fn(|i| job.robot.joints[i].max_speed);
+            let lin =
+                linear_schedule(&model, &tp.points, &poses, &tp.operations, s.upper, job.tolerance_metric, &s.limits, &max_speed);
+            let ours = plan(&job, "linear", job.cell, &tp, lin.feed).unwrap();
+            eprintln!(
+                "table ({table}): Eq. 17 passes {} | linear {} ({:+.0} %)",
+                passes.join(", "),
+                ours.summary.above_tolerance,
+                100.0 * (ours.process_time / t0 - 1.0)
+            );
         }
         let _ = std::fs::remove_dir_all(&dir);
     }
