@@ -71,7 +71,65 @@ pub struct LinkModel {
     pub interfaces: Vec<Interface>,
 }
 
+/// An interface of a link read from a mesh: the physical group whose nodes the rigid spider ties,
+/// and where the interface node sits.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MeshInterface {
+    /// Name of the physical group in the mesh (also the interface's name).
+    pub group: String,
+    /// Interface node position [m] in the mesh frame after scaling; `None`: the centroid of the
+    /// group's nodes (right for a bore or flange face centred on the joint axis).
+    pub position: Option<[f64; 3]>,
+}
+
 impl LinkModel {
+    /// A link from a Gmsh mesh ([`crate::fe::gmsh::parse_msh41`]): its volume elements with one
+    /// material, coordinates scaled by `scale` (1e-3 for a mesh in mm) into metres, and one
+    /// interface per entry of `interfaces`, tied to the nodes of the named physical group.
+    pub fn from_gmsh(
+        name: &str,
+        mesh: &crate::fe::gmsh::GmshMesh,
+        material: crate::fe::Material,
+        scale: f64,
+        interfaces: &[MeshInterface],
+    ) -> Result<Self, CbError> {
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(CbError::Invalid(format!("link '{name}': the mesh scale must be a positive number, got {scale}")));
+        }
+        if mesh.tetrahedra.is_empty() && mesh.hexahedra.is_empty() {
+            return Err(CbError::Invalid(format!("link '{name}': the mesh has no tetrahedra or hexahedra")));
+        }
+        let fe = mesh.to_fe_model(material, scale);
+        let mut out = Vec::with_capacity(interfaces.len());
+        for spec in interfaces {
+            let nodes = mesh.group_nodes(&spec.group).ok_or_else(|| {
+                let names: Vec<&str> = mesh.physical_groups.iter().map(|g| g.name.as_str()).filter(|n| !n.is_empty()).collect();
+                CbError::Invalid(format!(
+                    "link '{name}': no physical group '{}' in the mesh (groups: {})",
+                    spec.group,
+                    if names.is_empty() { "none".to_string() } else { names.join(", ") }
+                ))
+            })?;
+            if nodes.is_empty() {
+                return Err(CbError::Invalid(format!("link '{name}': physical group '{}' has no nodes", spec.group)));
+            }
+            let position = match spec.position {
+                Some(p) => p,
+                None => {
+                    let mut c = [0.0; 3];
+                    for &i in nodes {
+                        for (ck, pk) in c.iter_mut().zip(fe.nodes[i]) {
+                            *ck += pk;
+                        }
+                    }
+                    c.map(|v| v / nodes.len() as f64)
+                }
+            };
+            out.push(Interface { name: spec.group.clone(), position, nodes: nodes.to_vec() });
+        }
+        Ok(LinkModel { name: name.into(), mesh: fe, interfaces: out })
+    }
+
     /// A hexahedral box-tube (or solid box) link along x from 0 to `spec.length` with two interfaces,
     /// "A" at the origin and "B" at (length, 0, 0), each tied to its end face by a rigid spider.
     pub fn box_tube(name: &str, spec: &crate::fe::mesh::BoxBeamSpec, material: crate::fe::Material) -> Result<Self, CbError> {
