@@ -283,3 +283,63 @@ pub fn export_excel(program: &Path, job_path: &Path, out: Option<&Path>, operati
     t.push_str(&outputs_text(&[out]));
     Ok(t)
 }
+
+/// Options of `robomach reduce-link` as typed (see [`reduce_link`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReduceLinkOptions {
+    /// Proximal and distal physical groups, "A,B".
+    pub interfaces: String,
+    /// Interface positions in mesh units, "x,y,z;x,y,z".
+    pub positions: Option<String>,
+    /// "mm" or "m".
+    pub units: String,
+    /// Material name or "E_GPa,poisson,density".
+    pub material: String,
+    /// Most fixed-interface modes.
+    pub modes: usize,
+    /// Highest kept mode [Hz].
+    pub f_max_hz: Option<f64>,
+}
+
+/// `robomach reduce-link`: Craig-Bampton reduction of a meshed link into a superelement file
+/// ([`crate::link_meshes`]).
+pub fn reduce_link(mesh: &Path, o: &ReduceLinkOptions, out: Option<&Path>) -> Result<String, String> {
+    use crate::link_meshes::{
+        LinkMeshSettings, mesh_unit_scale, reduce_mesh_file, save_superelement, structural_material, superelement_summary,
+    };
+    use robomach::craig_bampton::MeshInterface;
+    let groups: Vec<&str> = o.interfaces.split(',').map(str::trim).collect();
+    let [proximal, distal] = groups[..] else {
+        return Err(format!("--interfaces: expected two physical groups \"PROXIMAL,DISTAL\", got '{}'", o.interfaces));
+    };
+    let positions: [Option<[f64; 3]>; 2] = match &o.positions {
+        None => [None, None],
+        Some(text) => {
+            let v: Vec<[f64; 3]> = text.split(';').map(|p| parse_list::<3>("--positions", p)).collect::<Result<_, _>>()?;
+            let [a, b] = v[..] else {
+                return Err(format!("--positions: expected two points \"x,y,z;x,y,z\", got {}", v.len()));
+            };
+            [Some(a), Some(b)]
+        }
+    };
+    let f_max_hz = o.f_max_hz.unwrap_or(f64::INFINITY);
+    if f_max_hz.is_nan() || f_max_hz <= 0.0 {
+        return Err(format!("--f-max-hz: expected a positive frequency, got {f_max_hz}"));
+    }
+    let name = mesh.file_stem().map_or_else(|| "link".to_string(), |s| s.to_string_lossy().into_owned());
+    let settings = LinkMeshSettings {
+        name,
+        material: structural_material(&o.material)?,
+        scale: mesh_unit_scale(&o.units)?,
+        interfaces: [
+            MeshInterface { group: proximal.into(), position: positions[0] },
+            MeshInterface { group: distal.into(), position: positions[1] },
+        ],
+        max_modes: o.modes,
+        f_max_hz,
+    };
+    let se = reduce_mesh_file(mesh, &settings)?;
+    let out = out.map_or_else(|| mesh.with_extension("superelement.json"), Path::to_path_buf);
+    save_superelement(&out, &se)?;
+    Ok(format!("{}wrote {}\n", superelement_summary(&se), out.display()))
+}

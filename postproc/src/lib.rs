@@ -18,6 +18,7 @@ pub mod excel_interchange;
 pub mod gcode;
 pub mod html_report;
 pub mod job;
+pub mod link_meshes;
 pub mod modal_output;
 pub mod nc;
 pub mod optimize;

@@ -83,6 +83,33 @@ enum Command {
         #[arg(long, default_value = "robomach-out/stiffness-map")]
         out: PathBuf,
     },
+    /// Reduce a link's Gmsh MSH 4.1 mesh by Craig-Bampton into a superelement (JSON) for the
+    /// flexible-link model; the mesh is in the robot base frame at the zero pose.
+    ReduceLink {
+        /// The mesh (.msh, MSH 4.1 ASCII, tetrahedra and/or hexahedra).
+        mesh: PathBuf,
+        /// Physical groups of the proximal and distal interfaces (on the joint axes), comma-separated.
+        #[arg(long, default_value = "A,B")]
+        interfaces: String,
+        /// Interface node positions in the mesh units, "x,y,z;x,y,z" (default: group centroids).
+        #[arg(long, allow_hyphen_values = true)]
+        positions: Option<String>,
+        /// Mesh length unit: "mm" or "m".
+        #[arg(long, default_value = "mm")]
+        units: String,
+        /// Structural material: steel, cast-iron, aluminium or "E_GPa,poisson,density_kg_m3".
+        #[arg(long, default_value = "steel")]
+        material: String,
+        /// At most this many fixed-interface modes.
+        #[arg(long, default_value_t = 10)]
+        modes: usize,
+        /// Keep modes up to this frequency [Hz] (default: no limit).
+        #[arg(long)]
+        f_max_hz: Option<f64>,
+        /// Output superelement (default: MESH with the extension .superelement.json).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+    },
     /// Natural frequencies and mode shapes at one pose (Eq. 7); writes modes.csv, mode-shapes.csv, modes.xlsx.
     Modes {
         #[command(flatten)]
@@ -236,6 +263,11 @@ fn main() -> ExitCode {
         Command::StiffnessMap { job, box_mm, spacing_mm, best_spin, out } => {
             cli::stiffness_map(job.as_deref(), &box_mm, spacing_mm, best_spin, &out, !args.quiet)
         }
+        Command::ReduceLink { mesh, interfaces, positions, units, material, modes, f_max_hz, out } => cli::reduce_link(
+            &mesh,
+            &cli::ReduceLinkOptions { interfaces, positions, units, material, modes, f_max_hz },
+            out.as_deref(),
+        ),
         Command::Modes { model, count, out } => cli::modes(&model.options(), count, &out),
         Command::Frf { model, f_min_hz, f_max_hz, points, log, out } => {
             cli::frf(&model.options(), &robomach_postproc::modal_output::Sweep { f_min_hz, f_max_hz, points, log }, &out)
