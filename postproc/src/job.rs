@@ -253,6 +253,8 @@ pub struct TableSpec {
     pub tilt_deg: Option<f64>,
     /// Rotation about the table z axis [deg].
     pub rotation_deg: Option<f64>,
+    /// Table plate diameter [mm] (drawn in the report; default: drawn at a nominal 1000 mm).
+    pub diameter_mm: Option<f64>,
 }
 
 /// `[placement]`.
@@ -403,6 +405,8 @@ pub struct Job {
     pub optimize: OptimizeSettings,
     /// Controller settings for the program readers and writers.
     pub nc_options: crate::nc::NcOptions,
+    /// Rotary table plate diameter [m] (`[table] diameter_mm`), if given.
+    pub table_diameter: Option<f64>,
 }
 
 fn rpy(r: [f64; 3]) -> UnitQuaternion<f64> {
@@ -598,6 +602,11 @@ impl Job {
             tilt: finite("table.tilt_deg", tb.tilt_deg.unwrap_or(0.0))?.to_radians(),
             rotation: finite("table.rotation_deg", tb.rotation_deg.unwrap_or(0.0))?.to_radians(),
         };
+        let table_diameter = match tb.diameter_mm {
+            Some(d) if d.is_finite() && d > 0.0 => Some(d * 1e-3),
+            Some(d) => return Err(format!("table.diameter_mm: expected a positive diameter in mm, got {d}")),
+            None => None,
+        };
         let pl = &raw.placement;
         let placement = Placement {
             x: finite("placement.x_mm", pl.x_mm.unwrap_or(0.0))? * 1e-3,
@@ -726,6 +735,7 @@ impl Job {
             notes,
             optimize,
             nc_options,
+            table_diameter,
         })
     }
 }
@@ -877,6 +887,15 @@ mod tests {
         assert!(e.contains("[[operation]]"), "{e}");
         let e = load(&format!("tolerance_mm = \"big\"\n{MIN}")).unwrap_err().to_string();
         assert!(e.contains("job.toml:1:"), "{e}");
+        let e = load(&format!("[table]\ndiameter_mm = -800\n{MIN}")).unwrap_err().to_string();
+        assert!(e.contains("table.diameter_mm") && e.contains("-800"), "{e}");
+    }
+
+    #[test]
+    fn table_diameter_is_optional_and_in_mm() {
+        assert_eq!(load(MIN).unwrap().table_diameter, None);
+        let job = load(&format!("[table]\ndiameter_mm = 800\n{MIN}")).unwrap();
+        assert_eq!(job.table_diameter, Some(0.8));
     }
 
     #[test]

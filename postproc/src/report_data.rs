@@ -135,8 +135,8 @@ fn cell_sketch(job: &Job, plans: &[(&str, &[PointDeviation])]) -> CellSketch {
     CellSketch {
         robot: job.robot.name.clone(),
         table_centre: [t.x, t.y],
-        table_radius: NOMINAL_TABLE_RADIUS,
-        table_radius_nominal: true,
+        table_radius: job.table_diameter.map_or(NOMINAL_TABLE_RADIUS, |d| d / 2.0),
+        table_radius_nominal: job.table_diameter.is_none(),
         footprints: plans.iter().map(|(n, p)| Footprint { plan: n.to_string(), outline: footprint_base(p) }).collect(),
     }
 }
