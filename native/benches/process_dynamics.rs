@@ -6,24 +6,33 @@
 //! - `rigid_controlled_exact_60s`: with motor coordinates and computed-torque PD (12 DOF);
 //! - `flexible_modal_1khz_60s`: Craig-Bampton links (4 modes each, 66 DOF), modes <= 1 kHz plus
 //!   residual flexibility (target <= 2 s on one core);
-//! - `harmonic_point`: the periodic steady state at the pose (160 harmonics).
+//! - `harmonic_point`: the periodic steady state at the pose (160 harmonics);
+//! - `flexible_path_modal_1khz_60s`: the flexible-link model along a 60 s toolpath (a zig-zag of
+//!   100 mm lines, 1.5 mm step-over, CL points every mm, 2,500 mm/min) with the pose updates of
+//!   `simulate_process` (model rebuilt and modes <= 1 kHz re-computed whenever a joint moved more
+//!   than 1 mrad, state carried over in physical coordinates): the "<= 2 s on one core"
+//!   case. Run it on one core: `RAYON_NUM_THREADS=1 taskset -c 0 cargo bench -p robomach --bench
+//!   process_dynamics -- flexible_path` (the simulation itself is sequential).
 //!
-//! Each iteration includes building the model at the pose and discretizing it.
+//! Each iteration includes building the model at the pose and discretizing it (for the path: at
+//! every re-discretization; the poses and quasi-static records are computed once outside).
 
 use criterion::{Criterion, SamplingMode, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use robomach::craig_bampton::CraigBamptonOptions;
+use robomach::deviation::PointDeviation;
 use robomach::frequency_response::ReceptanceWorkspace;
 use robomach::harmonic_response::{HarmonicWorkspace, harmonics_for, model_periodic_response};
 use robomach::milling_forces::{CuttingConditions, Engagement, Material, MillingMode, Tool, feed_per_tooth, force_history};
 use robomach::multibody_assembly::{
     ComputedTorqueGains, DriveModel, FlexibleLinkAssembly, RigidLinkAssembly, flexible_links_from_estimates,
 };
-use robomach::process_dynamics::tooth_period;
-use robomach::quasi_static::OperationForces;
+use robomach::process_dynamics::{ProcessSettings, simulate_process, tooth_period};
+use robomach::quasi_static::{DeviationModel, OperationForces, PathPose, PathSettings, deviations, poses_along_path};
 use robomach::rigid_body_dynamics::RobotInertia;
 use robomach::robot::{Frame, Joints, Robot};
 use robomach::time_integration::{Integrator, ModalTruncation, Scheme};
+use robomach::toolpath::{ClPoint, MotionKind};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -91,7 +100,62 @@ fn bench(c: &mut Criterion) {
     g.bench_function("harmonic_point", |b| {
         b.iter(|| black_box(model_periodic_response(&model, &forces, tooth_period(&op), harmonics_for(40), &mut rw, &mut hw)))
     });
+    // The 60 s path (same as `examples/dynamics_case2.rs`).
+    let (dm, pts, poses, ops, quasi) = path_case(&robot, &op);
+    let settings = ProcessSettings { modal_cutoff_hz: Some(1000.0), ..Default::default() };
+    g.bench_function("flexible_path_modal_1khz_60s", |b| {
+        b.iter(|| black_box(simulate_process(&dm, &flexible, &pts, &poses, &ops, &quasi, &settings).expect("path").steps))
+    });
     g.finish();
+}
+
+type PathCase = (DeviationModel, Vec<ClPoint>, Vec<PathPose>, Vec<Option<OperationForces>>, Vec<PointDeviation>);
+
+/// Zig-zag of 100 mm lines along x, 1.5 mm step-over, CL points every mm, on the level table at
+/// (1.9, 0, 0.65) m with a vertical tool; enough lines for 60 s at 2,500 mm/min.
+fn path_case(robot: &Robot, op: &OperationForces) -> PathCase {
+    let cell = robomach::cell::Cell {
+        table: robomach::cell::RotaryTable { pose: nalgebra::Isometry3::translation(1.9, 0.0, 0.65), tilt: 0.0, rotation: 0.0 },
+        placement: robomach::cell::Placement::default(),
+        tcp: robomach::cell::tcp_along_flange_z(0.3),
+        tool_spin: 0.0,
+    };
+    let dm = DeviationModel::new(robot, &cell).expect("cell");
+    let feed = 2.5 / 60.0;
+    let point = |x: f64, y: f64, dir: Vector3<f64>| ClPoint {
+        position: Vector3::new(x, y, 0.0),
+        tool_axis: Vector3::z_axis(),
+        tool_x: None,
+        feed_direction: dir,
+        feed,
+        kind: MotionKind::Feed,
+        motion: 0,
+        line: 1,
+        operation: 0,
+        arc_length: 0.0,
+    };
+    let mut pts = Vec::new();
+    let (mut y, mut fwd) = (-0.018, true);
+    while pts.len() < (60.0 * feed / 1e-3) as usize {
+        for k in 0..=100 {
+            let x = if fwd { -0.05 + k as f64 * 1e-3 } else { 0.05 - k as f64 * 1e-3 };
+            let dir = if k == 0 {
+                Vector3::y()
+            } else if fwd {
+                Vector3::x()
+            } else {
+                -Vector3::x()
+            };
+            pts.push(point(x, y, dir));
+        }
+        y += 0.0015;
+        fwd = !fwd;
+    }
+    let home = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
+    let poses = poses_along_path(&dm, &pts, &PathSettings { home, ..Default::default() });
+    let ops = vec![Some(op.clone())];
+    let quasi = deviations(&dm, &pts, &poses, &ops, &|_, _| {});
+    (dm, pts, poses, ops, quasi)
 }
 
 criterion_group!(benches, bench);

@@ -40,7 +40,7 @@ use crate::linearized_model::LinearizedModel;
 use crate::multibody_assembly::RigidLinkAssembly;
 use crate::quasi_static::{DeviationModel, OperationForces, PathPose};
 use crate::robot::Joints;
-use crate::time_integration::{IntegrationError, Integrator, Scheme};
+use crate::time_integration::{IntegrationError, Integrator, ModalIntegrator, Scheme};
 use crate::toolpath::{ClPoint, MotionKind};
 use nalgebra::{DVector, Vector3};
 use rayon::prelude::*;
@@ -88,6 +88,12 @@ pub struct ProcessSettings {
     pub harmonics: Option<usize>,
     /// Record the tool deviation every this many steps into the history (0 = no history).
     pub record_every: usize,
+    /// Time simulation in the modes below this frequency [Hz] plus the residual flexibility of
+    /// the others ([`ModalIntegrator`], re-computed at every re-discretization); `None`: the full
+    /// model. For flexible-link models (hundreds of link-mode states far above the tooth-passing
+    /// excitation's response band) this is the fast path; see the module doc.
+    #[serde(default)]
+    pub modal_cutoff_hz: Option<f64>,
 }
 
 impl Default for ProcessSettings {
@@ -98,6 +104,7 @@ impl Default for ProcessSettings {
             rapid_speed: 0.5,
             harmonics: None,
             record_every: 0,
+            modal_cutoff_hz: None,
         }
     }
 }
@@ -151,6 +158,68 @@ impl std::fmt::Display for ProcessError {
 }
 
 impl std::error::Error for ProcessError {}
+
+/// The discretized model along the path: the full model or its modal truncation.
+#[derive(Debug, Clone)]
+enum Stepper {
+    Full(Integrator),
+    Modal(Box<ModalIntegrator>),
+}
+
+impl Stepper {
+    fn new(lin: &LinearizedModel, h: f64, settings: &ProcessSettings) -> Result<Self, IntegrationError> {
+        Ok(match settings.modal_cutoff_hz {
+            None => Stepper::Full(Integrator::new(lin, h, settings.scheme)?),
+            Some(cut) => Stepper::Modal(Box::new(ModalIntegrator::new(lin, cut, h, settings.scheme)?)),
+        })
+    }
+    /// Re-discretize at `lin` (step `h`), carrying the physical state over (`u`, `v`: scratch).
+    fn rediscretize(
+        &mut self,
+        lin: &LinearizedModel,
+        h: f64,
+        settings: &ProcessSettings,
+        u: &mut DVector<f64>,
+        v: &mut DVector<f64>,
+    ) -> Result<(), IntegrationError> {
+        self.state(u, v);
+        *self = Stepper::new(lin, h, settings)?;
+        self.set_state(u, v);
+        Ok(())
+    }
+    #[inline]
+    fn step(&mut self, f: &Vector3<f64>) {
+        match self {
+            Stepper::Full(i) => i.step(f),
+            Stepper::Modal(i) => i.step(f),
+        }
+    }
+    #[inline]
+    fn tool_deviation(&self, f: &Vector3<f64>) -> Vector3<f64> {
+        match self {
+            Stepper::Full(i) => i.tool_deviation(),
+            Stepper::Modal(i) => i.tool_deviation(f),
+        }
+    }
+    fn set_tool_map(&mut self, d: &nalgebra::DMatrix<f64>) {
+        match self {
+            Stepper::Full(i) => i.set_tool_map(d),
+            Stepper::Modal(i) => i.set_tool_map(d),
+        }
+    }
+    fn state(&mut self, u: &mut DVector<f64>, v: &mut DVector<f64>) {
+        match self {
+            Stepper::Full(i) => i.state(u, v),
+            Stepper::Modal(i) => i.state(u, v),
+        }
+    }
+    fn set_state(&mut self, u: &DVector<f64>, v: &DVector<f64>) {
+        match self {
+            Stepper::Full(i) => i.set_state(u, v),
+            Stepper::Modal(i) => i.set_state(u, v),
+        }
+    }
+}
 
 /// Tooth period [s] of an operation: the history's period angle over the spindle speed.
 pub fn tooth_period(op: &OperationForces) -> f64 {
@@ -250,8 +319,7 @@ pub fn simulate_process(
     let op_of = |i: usize| operations.get(points[i].operation).and_then(|o| o.as_ref());
     let step_of = |i: usize| op_of(i).map(|op| (tooth_period(op) / op.history.len().max(1) as f64, op.history.len().max(1)));
     let (mut h, mut samples) = (0..points.len()).find_map(step_of).unwrap_or((1e-4, 1));
-    let mut integ =
-        Integrator::new(&lin, h, settings.scheme).map_err(|error| ProcessError::Integration { point: first, error })?;
+    let mut integ = Stepper::new(&lin, h, settings).map_err(|error| ProcessError::Integration { point: first, error })?;
     let mut discretized_at = poses[first].q;
     let mut discretizations = 1usize;
     let (mut u, mut v) = (DVector::zeros(n), DVector::zeros(n));
@@ -265,10 +333,9 @@ pub fn simulate_process(
             if (hi - h).abs() > 1e-12 * h {
                 h = hi;
                 samples = ni;
-                integ.state(&mut u, &mut v);
-                integ =
-                    Integrator::new(&lin, h, settings.scheme).map_err(|error| ProcessError::Integration { point: i, error })?;
-                integ.set_state(&u, &v);
+                integ
+                    .rediscretize(&lin, h, settings, &mut u, &mut v)
+                    .map_err(|error| ProcessError::Integration { point: i, error })?;
                 discretizations += 1;
             }
         }
@@ -276,10 +343,9 @@ pub fn simulate_process(
         if reachable {
             builder.update(&pose.q, &mut lin);
             if (pose.q - discretized_at).amax() > settings.rediscretize_joint_change {
-                integ.state(&mut u, &mut v);
-                integ =
-                    Integrator::new(&lin, h, settings.scheme).map_err(|error| ProcessError::Integration { point: i, error })?;
-                integ.set_state(&u, &v);
+                integ
+                    .rediscretize(&lin, h, settings, &mut u, &mut v)
+                    .map_err(|error| ProcessError::Integration { point: i, error })?;
                 discretized_at = pose.q;
                 discretizations += 1;
             } else {
@@ -302,7 +368,7 @@ pub fn simulate_process(
             integ.step(f);
             step += 1;
             time += h;
-            let d = integ.tool_deviation();
+            let d = integ.tool_deviation(f);
             w.add(&d);
             wp.add(&(part_rt * d));
             if let Some(wn) = wall {
@@ -636,6 +702,50 @@ mod tests {
             let m = a.deviation_base.mean.norm();
             assert!((a.deviation_base.mean - b.deviation_base.mean).norm() < 5e-3 * m);
         }
+    }
+
+    #[test]
+    fn modal_truncation_along_the_path_agrees_with_the_full_flexible_model() {
+        // Flexible links (GP225 estimates, 6 Timoshenko beams and 4 Craig-Bampton modes per link,
+        // 66 DOF) on 12 mm of path with pose updates. Oracle: the full model, same pose updates.
+        use crate::craig_bampton::CraigBamptonOptions;
+        use crate::multibody_assembly::{FlexibleLinkAssembly, flexible_links_from_estimates};
+        let s = setup(13, 1e-3, DriveModel::BrakesLocked);
+        let robot = Robot::gp225();
+        let options = CraigBamptonOptions { max_modes: 4, ..Default::default() };
+        let links = flexible_links_from_estimates(&crate::fe::gp225_links::gp225_link_estimates(), 6, &options, 0.02).unwrap();
+        let flex = FlexibleLinkAssembly::new(
+            &robot,
+            &RobotInertia::gp225(&robot),
+            links,
+            &Frame::from(&cell().tcp),
+            DriveModel::BrakesLocked,
+        )
+        .unwrap();
+        let run = |cut: Option<f64>| {
+            let settings = ProcessSettings { modal_cutoff_hz: cut, ..Default::default() };
+            simulate_process(&s.model, &flex, &s.points, &s.poses, &s.ops, &s.quasi, &settings).unwrap()
+        };
+        let (full, modal) = (run(None), run(Some(1000.0)));
+        assert_eq!(full.discretizations, modal.discretizations);
+        assert!(full.discretizations > 2, "the path must cross re-discretizations: {}", full.discretizations);
+        let (mut worst_mean, mut worst_peak) = (0.0f64, 0.0f64);
+        for (a, b) in full.points.iter().zip(&modal.points).skip(1) {
+            let m = a.deviation_base.mean.norm();
+            worst_mean = worst_mean.max((a.deviation_base.mean - b.deviation_base.mean).norm() / m);
+            worst_peak = worst_peak.max((a.peak_norm - b.peak_norm).abs() / a.peak_norm);
+        }
+        eprintln!(
+            "modal (<= 1 kHz) vs full along the path, {} discretizations: mean {worst_mean:.2e}, peak {worst_peak:.2e} relative",
+            full.discretizations
+        );
+        assert!(worst_mean < 1e-3 && worst_peak < 1e-3, "mean {worst_mean:e}, peak {worst_peak:e}");
+        // Flexible links are softer than the rigid-link model with the same joints: larger means.
+        let rigid = simulate_process(&s.model, &s.assembly, &s.points, &s.poses, &s.ops, &s.quasi, &Default::default()).unwrap();
+        let last = s.points.len() - 1;
+        let (mf, mr) = (full.points[last].deviation_base.mean.norm(), rigid.points[last].deviation_base.mean.norm());
+        eprintln!("last point mean deviation: flexible {mf:e} m, rigid {mr:e} m");
+        assert!(mf > mr && mf < 1.5 * mr, "flexible {mf:e} vs rigid {mr:e}");
     }
 
     #[test]

@@ -359,6 +359,14 @@ pub struct ModalTruncation {
     pub residual: nalgebra::Matrix3<f64>,
     /// Natural frequencies of all modes [Hz] (ascending).
     pub frequencies_hz: Vec<f64>,
+    /// The kept mass-normalized mode shapes `Phi_m` (n x m): physical `u = Phi_m eta`.
+    pub modes: DMatrix<f64>,
+    /// `Phi_m^T M` (m x n): the modal amplitudes of a physical state, `eta = Phi_m^T M u`
+    /// (M-orthogonal projection onto the kept modes).
+    pub projection: DMatrix<f64>,
+    /// Residual flexibility in generalized coordinates `G = K^-1 - Phi_m Omega_m^-2 Phi_m^T`
+    /// (n x n), so that `residual = D G D^T` for any tool map `D` on the same coordinates.
+    pub residual_flexibility: DMatrix<f64>,
 }
 
 impl ModalTruncation {
@@ -395,17 +403,16 @@ impl ModalTruncation {
         let dm = &model.tool_map * &phi;
         let cm = phi.transpose() * &model.damping * &phi;
         let w2 = DVector::from_iterator(m, kept.iter().map(|&i| eig.eigenvalues[i]));
-        let full = {
-            let k = Cholesky::new(model.stiffness.clone()).ok_or(IntegrationError::NotPositiveDefinite("stiffness matrix"))?;
-            &model.tool_map * k.solve(&model.tool_map.transpose())
-        };
-        let mut kept_c = DMatrix::zeros(3, 3);
+        let mut g =
+            Cholesky::new(model.stiffness.clone()).ok_or(IntegrationError::NotPositiveDefinite("stiffness matrix"))?.inverse();
         for c in 0..m {
-            let col = dm.column(c);
-            kept_c += col * col.transpose() / w2[c];
+            let col = phi.column(c);
+            g.ger(-1.0 / w2[c], &col, &col, 1.0);
         }
-        let r = &full - &kept_c;
+        let g = (&g + g.transpose()) * 0.5;
+        let r = &model.tool_map * &g * model.tool_map.transpose();
         let residual = nalgebra::Matrix3::from_fn(|i, j| 0.5 * (r[(i, j)] + r[(j, i)]));
+        let projection = phi.transpose() * &model.mass;
         let reduced = LinearizedModel {
             dof_names: kept.iter().enumerate().map(|(c, _)| format!("mode {}", c + 1)).collect(),
             mass: DMatrix::identity(m, m),
@@ -413,7 +420,7 @@ impl ModalTruncation {
             stiffness: DMatrix::from_diagonal(&w2),
             tool_map: dm,
         };
-        Ok(ModalTruncation { reduced, residual, frequencies_hz })
+        Ok(ModalTruncation { reduced, residual, frequencies_hz, modes: phi, projection, residual_flexibility: g })
     }
 
     /// Tool deviation [m] at a step end: the kept modes' `D_m eta` plus the residual response to
@@ -421,6 +428,88 @@ impl ModalTruncation {
     #[inline]
     pub fn tool_deviation(&self, integ: &Integrator, f: &Vector3<f64>) -> Vector3<f64> {
         integ.tool_deviation() + self.residual * f
+    }
+}
+
+/// Time integration of a model in its modes below a cut-off plus the residual flexibility of the
+/// rest ([`ModalTruncation`], the mode-acceleration method), in the physical coordinates of the
+/// full model at its interface: the state `(u, u')` is read and written as `u = Phi_m eta`,
+/// `eta = Phi_m^T M u` (the M-orthogonal projection onto the kept modes), so it can be carried
+/// between the truncations of neighbouring poses (each with its own modes), and the tool map `D`
+/// of the full model can be replaced (`D_m = D Phi_m`, `R = D G D^T`) without re-solving the
+/// eigenproblem. The truncated modes respond quasi-statically (`R f`) and carry no state.
+/// Step and output are allocation-free.
+#[derive(Debug, Clone)]
+pub struct ModalIntegrator {
+    truncation: ModalTruncation,
+    integ: Integrator,
+    /// Scratch: `D G` (3 x n).
+    dg: DMatrix<f64>,
+    /// Scratch: modal amplitudes and rates (m).
+    eta: DVector<f64>,
+    deta: DVector<f64>,
+}
+
+impl ModalIntegrator {
+    /// Truncate `model` at `cutoff_hz` [Hz] and discretize the kept modes at step `h` [s].
+    pub fn new(model: &LinearizedModel, cutoff_hz: f64, h: f64, scheme: Scheme) -> Result<Self, IntegrationError> {
+        let truncation = ModalTruncation::new(model, cutoff_hz)?;
+        let integ = Integrator::new(&truncation.reduced, h, scheme)?;
+        let (n, m) = (model.n_dof(), truncation.reduced.n_dof());
+        Ok(ModalIntegrator { truncation, integ, dg: DMatrix::zeros(3, n), eta: DVector::zeros(m), deta: DVector::zeros(m) })
+    }
+
+    /// The truncation (kept modes, residual, all frequencies).
+    pub fn truncation(&self) -> &ModalTruncation {
+        &self.truncation
+    }
+
+    /// Number of kept modes.
+    pub fn n_modes(&self) -> usize {
+        self.truncation.reduced.n_dof()
+    }
+
+    /// Advance one step under the step-average tool force `f` [N]. Allocation-free.
+    #[inline]
+    pub fn step(&mut self, f: &Vector3<f64>) {
+        self.integ.step(f);
+    }
+
+    /// Tool deviation [m] at the step end, `D_m eta + R f` with the step's force `f` [N].
+    #[inline]
+    pub fn tool_deviation(&self, f: &Vector3<f64>) -> Vector3<f64> {
+        self.truncation.tool_deviation(&self.integ, f)
+    }
+
+    /// Replace the tool map `D` (3 x n, full coordinates), e.g. the one of a neighbouring pose:
+    /// `D_m = D Phi_m`, `R = D G D^T`. Allocation-free.
+    pub fn set_tool_map(&mut self, d: &DMatrix<f64>) {
+        let t = &mut self.truncation;
+        t.reduced.tool_map.gemm(1.0, d, &t.modes, 0.0);
+        self.integ.set_tool_map(&t.reduced.tool_map);
+        self.dg.gemm(1.0, d, &t.residual_flexibility, 0.0);
+        for i in 0..3 {
+            for j in 0..3 {
+                t.residual[(i, j)] = (0..d.ncols()).map(|k| self.dg[(i, k)] * d[(j, k)]).sum();
+            }
+        }
+        let r = t.residual;
+        t.residual = (r + r.transpose()) * 0.5;
+    }
+
+    /// Write the physical state of the kept modes, `u = Phi_m eta`, `u' = Phi_m eta'` (length n).
+    pub fn state(&mut self, u: &mut DVector<f64>, v: &mut DVector<f64>) {
+        self.integ.state(&mut self.eta, &mut self.deta);
+        u.gemv(1.0, &self.truncation.modes, &self.eta, 0.0);
+        v.gemv(1.0, &self.truncation.modes, &self.deta, 0.0);
+    }
+
+    /// Set the state from a physical one (length n) by the M-orthogonal projection onto the kept
+    /// modes, `eta = Phi_m^T M u`, `eta' = Phi_m^T M u'`.
+    pub fn set_state(&mut self, u: &DVector<f64>, v: &DVector<f64>) {
+        self.eta.gemv(1.0, &self.truncation.projection, u, 0.0);
+        self.deta.gemv(1.0, &self.truncation.projection, v, 0.0);
+        self.integ.set_state(&self.eta, &self.deta);
     }
 }
 
@@ -760,6 +849,52 @@ pub(crate) mod tests {
         let exact = &model.tool_map * static_response(&model, &c).unwrap();
         let d = t.tool_deviation(&integ, &c);
         assert!((d - Vector3::new(exact[0], exact[1], exact[2])).norm() < 1e-9 * d.norm());
+    }
+
+    #[test]
+    fn modal_integrator_with_all_modes_is_the_full_integrator_and_carries_physical_state() {
+        // Oracle: the full model's exact transition (all modes kept: no truncation, zero residual).
+        let model = chain4();
+        let h = 2.5e-4;
+        let u0 = DVector::from_row_slice(&[1e-4, -2e-4, 3e-4, 1e-4]);
+        let v0 = DVector::from_row_slice(&[0.01, 0.0, -0.02, 0.005]);
+        let mut full = Integrator::new(&model, h, Scheme::ExactTransition).unwrap();
+        let mut modal = ModalIntegrator::new(&model, f64::INFINITY, h, Scheme::ExactTransition).unwrap();
+        assert_eq!(modal.n_modes(), 4);
+        full.set_state(&u0, &v0);
+        modal.set_state(&u0, &v0);
+        let (mut u, mut v) = (DVector::zeros(4), DVector::zeros(4));
+        modal.state(&mut u, &mut v);
+        assert!((&u - &u0).amax() < 1e-12 * u0.amax() && (&v - &v0).amax() < 1e-12 * v0.amax(), "round trip");
+        let forces = pulse_forces(1.0 / 200.0, 20, 10, Vector3::new(100.0, 50.0, -30.0));
+        let scale = 1e-3;
+        for f in &forces {
+            full.step(f);
+            modal.step(f);
+            assert!((full.tool_deviation() - modal.tool_deviation(f)).norm() < 1e-9 * scale);
+        }
+        // A replaced tool map equals a truncation built with it (truncated: residual D G D^T too).
+        let mut other = chain4();
+        other.tool_map = other.tool_map.map(|x| 0.7 * x + 0.1);
+        let f = ModalTruncation::new(&model, f64::INFINITY).unwrap().frequencies_hz;
+        let cut = 0.5 * (f[2] + f[3]);
+        let mut a = ModalIntegrator::new(&model, cut, h, Scheme::ExactTransition).unwrap();
+        a.set_tool_map(&other.tool_map);
+        let mut b = ModalIntegrator::new(&other, cut, h, Scheme::ExactTransition).unwrap();
+        assert!((a.truncation().residual - b.truncation().residual).amax() < 1e-12 * b.truncation().residual.amax());
+        for f in &forces {
+            a.step(f);
+            b.step(f);
+            let (da, db) = (a.tool_deviation(f), b.tool_deviation(f));
+            assert!((da - db).norm() <= 1e-10 * db.norm() + 1e-20);
+        }
+        // Projection onto fewer modes keeps exactly the kept modes' part: state() after
+        // set_state(Phi_m eta) returns Phi_m eta.
+        let eta = DVector::from_row_slice(&[1e-3, -2e-3, 5e-4]);
+        let u1 = &a.truncation().modes * &eta;
+        a.set_state(&u1, &DVector::zeros(4));
+        a.state(&mut u, &mut v);
+        assert!((&u - &u1).amax() < 1e-12 * u1.amax() && v.amax() == 0.0);
     }
 
     #[test]

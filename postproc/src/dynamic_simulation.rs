@@ -2,18 +2,19 @@
 //! `process_dynamics`) on the same toolpath as the quasi-static run, with per-point statistics in
 //! the same records and the same file formats (`-dynamic-points.csv`, `-dynamic-summary.csv`,
 //! `-dynamic.xlsx` beside the quasi-static `-points.csv`, `-summary.csv`, `.xlsx`), so the two
-//! can be compared column by column. Model: rigid links with the GP225 inertial ESTIMATES,
-//! joint springs and dampers of the job's robot, motor sides held (as the quasi-static model
-//! assumes), so the static limits agree and the outputs differ by dynamics only.
+//! can be compared column by column. Model: the job's `[dynamics]` ([`build_dynamic_model`]); by
+//! default rigid links with the GP225 inertial ESTIMATES, joint springs and dampers of the job's
+//! robot, motor sides held (as the quasi-static model assumes), so the static limits agree and the
+//! outputs differ by dynamics only. Flexible links are softer (larger means); computed-torque
+//! drives add the servo compliance.
 
+use crate::dynamic_model::build_dynamic_model;
 use crate::job::Job;
 use crate::results_output::{RunInfo, write_deviation_csv, write_deviation_workbook, write_summary_csv};
 use crate::simulate::{RunError, Simulation, build_toolpath};
 use robomach::deviation::{DeviationSummary, PointDeviation};
-use robomach::multibody_assembly::{DriveModel, RigidLinkAssembly};
 use robomach::process_dynamics::{ProcessSettings, harmonic_process, simulate_process};
 use robomach::quasi_static::{DeviationModel, poses_along_path, summarize};
-use robomach::rigid_body_dynamics::RobotInertia;
 use robomach::robot::Frame;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -64,22 +65,28 @@ pub struct DynamicSimulation {
 
 /// Run the dynamic analysis of `job` next to its quasi-static result `sim`.
 pub fn simulate_dynamics(job: &Job, sim: &Simulation, mode: DynamicMode) -> Result<DynamicSimulation, RunError> {
-    let toolpath = build_toolpath(job)?;
+    // [dynamics] steps_per_tooth: the force histories at that resolution (one step per sample).
+    let toolpath = match job.dynamics.steps_per_tooth {
+        Some(n) => {
+            let mut j = job.clone();
+            for op in j.operations.iter_mut() {
+                op.samples = n;
+            }
+            build_toolpath(&j)?
+        }
+        None => build_toolpath(job)?,
+    };
     let n = toolpath.points.len();
     if sim.points.len() < n {
         return Err(RunError(format!("dynamic run: {n} toolpath points but {} quasi-static records", sim.points.len())));
     }
     let quasi = &sim.points[..n];
     let model = DeviationModel::new(&job.robot, &job.cell).map_err(|e| RunError(format!("robot model: {e}")))?;
-    let inertia = RobotInertia::gp225(&job.robot);
-    // Motor sides held: the static limit is then exactly the quasi-static joint compliance
-    // (Eq. 10-11), so the two outputs differ by dynamics only.
-    let drives = DriveModel::BrakesLocked;
-    let assembly = RigidLinkAssembly::new(&job.robot, &inertia, &Frame::from(&job.cell.tcp), drives)
-        .map_err(|e| RunError(format!("dynamic model: {e}")))?;
+    let (assembly, description) =
+        build_dynamic_model(&job.robot, &Frame::from(&job.cell.tcp), &job.dynamics).map_err(RunError)?;
     let t0 = Instant::now();
     let poses = poses_along_path(&model, &toolpath.points, &job.path);
-    let settings = ProcessSettings::default();
+    let settings = ProcessSettings { modal_cutoff_hz: job.dynamics.time_modal_cutoff_hz(), ..ProcessSettings::default() };
     let (points, process_seconds) = match mode {
         DynamicMode::Time => {
             let r = simulate_process(&model, &assembly, &toolpath.points, &poses, &toolpath.operations, quasi, &settings)
@@ -94,12 +101,12 @@ pub fn simulate_dynamics(job: &Job, sim: &Simulation, mode: DynamicMode) -> Resu
     };
     let model_seconds = t0.elapsed().as_secs_f64();
     let summary = summarize(&points, job.tolerance, job.tolerance_metric);
-    let mut notes = vec![
-        format!("dynamic analysis: {}; {}", mode.as_str(), inertia.note),
-        "dynamic model: rigid links, joint springs and dampers, motor sides held (the quasi-static model's assumption)"
-            .to_string(),
-    ];
+    let mut notes = vec![format!("dynamic analysis: {}", mode.as_str())];
+    notes.extend(description.iter().map(|l| format!("dynamic model: {l}")));
     if mode == DynamicMode::Time {
+        if let Some(c) = settings.modal_cutoff_hz {
+            notes.push(format!("time simulation in the modes up to {c} Hz plus the residual flexibility of the others"));
+        }
         notes.push(format!(
             "time simulation from rest over {process_seconds:.2} s of process; cut entries and direction reversals are instantaneous (transients included)"
         ));

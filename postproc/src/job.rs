@@ -94,6 +94,9 @@ pub struct JobFile {
     /// Controller settings the program text does not say.
     #[serde(default)]
     pub program: ProgramSpec,
+    /// The dynamic model (`simulate --dynamic`, `modes`, `frf`; see `dynamic_model`).
+    #[serde(default)]
+    pub dynamics: crate::dynamic_model::DynamicsSpec,
 }
 
 /// `[program]`: controller settings of robot programs (explicit, never guessed).
@@ -395,6 +398,8 @@ pub struct Job {
     pub optimize: OptimizeSettings,
     /// Controller settings for the program readers and writers.
     pub nc_options: crate::nc::NcOptions,
+    /// The dynamic model (`[dynamics]`).
+    pub dynamics: crate::dynamic_model::DynamicsSettings,
 }
 
 fn rpy(r: [f64; 3]) -> UnitQuaternion<f64> {
@@ -467,10 +472,18 @@ impl Job {
                 None => err(msg),
             }
         })?;
-        Job::from_file(raw, file, base_dir, urdf).map_err(err)
+        let dynamics = crate::dynamic_model::dynamics_settings_in(&raw.dynamics, text)
+            .map_err(|(message, position)| JobError { file: file.to_path_buf(), position, message })?;
+        Job::from_file(raw, file, base_dir, urdf, dynamics).map_err(err)
     }
 
-    fn from_file(raw: JobFile, file: &Path, base_dir: &Path, urdf: UrdfLoader<'_>) -> Result<Job, String> {
+    fn from_file(
+        raw: JobFile,
+        file: &Path,
+        base_dir: &Path,
+        urdf: UrdfLoader<'_>,
+        dynamics: crate::dynamic_model::DynamicsSettings,
+    ) -> Result<Job, String> {
         let positive = |key: &str, v: f64, unit: &str| -> Result<f64, String> {
             if v.is_finite() && v > 0.0 { Ok(v) } else { Err(format!("{key}: expected a positive number of {unit}, got {v}")) }
         };
@@ -718,6 +731,7 @@ impl Job {
             notes,
             optimize,
             nc_options,
+            dynamics,
         })
     }
 }
@@ -864,6 +878,25 @@ mod tests {
         assert!(e.contains("[[operation]]"), "{e}");
         let e = load(&format!("tolerance_mm = \"big\"\n{MIN}")).unwrap_err().to_string();
         assert!(e.contains("job.toml:1:"), "{e}");
+    }
+
+    #[test]
+    fn dynamics_table_is_read_and_bad_values_are_located() {
+        assert_eq!(load(MIN).unwrap().dynamics, crate::dynamic_model::DynamicsSettings::default());
+        let job =
+            load(&format!("[dynamics]\nlinks = \"flexible\"\ndrives = \"computed-torque\"\nbandwidth_hz = 30\n{MIN}")).unwrap();
+        assert!(matches!(job.dynamics.links, crate::dynamic_model::LinkModel::Flexible { modes: 4, .. }));
+        assert!(
+            matches!(job.dynamics.drives, robomach::multibody_assembly::DriveModel::ComputedTorque(g) if g.bandwidth_hz == 30.0)
+        );
+        let e = load(&format!("{MIN}[dynamics]\nlinks = \"flexible\"\nlink_modes = 99\n")).unwrap_err().to_string();
+        assert!(e.starts_with("job.toml:8:14: dynamics.link_modes: expected 1 to 50"), "{e}");
+        let e = load(&format!("[dynamics]\ndrives = \"servo\"\n{MIN}")).unwrap_err().to_string();
+        assert!(e.starts_with("job.toml:2:10: dynamics.drives: expected \"brakes\" or \"computed-torque\""), "{e}");
+        let e = load(&format!("[dynamics]\nlink = \"rigid\"\n{MIN}")).unwrap_err().to_string();
+        assert!(e.starts_with("job.toml:2:1:") && e.contains("link"), "{e}");
+        let e = load(&format!("[dynamics]\nsteps_per_tooth = \"many\"\n{MIN}")).unwrap_err().to_string();
+        assert!(e.starts_with("job.toml:2:19:"), "{e}");
     }
 
     #[test]

@@ -12,6 +12,7 @@ pub mod atomic_write;
 pub mod cli;
 pub mod demo;
 pub mod diagnostics;
+pub mod dynamic_model;
 pub mod dynamic_simulation;
 pub mod excel_export;
 pub mod excel_interchange;

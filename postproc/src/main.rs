@@ -189,27 +189,28 @@ impl RewriteArgs {
     }
 }
 
-/// The dynamic model at a pose (`modes`, `frf`).
+/// The dynamic model at a pose (`modes`, `frf`): the job's `[dynamics]` (defaults without a job),
+/// with these options replacing its keys.
 #[derive(clap::Args, Debug)]
 struct DynamicModelArgs {
-    /// Take robot and tool from this job file (default: the GP225 preset, tool 300 mm).
+    /// Take robot, tool and [dynamics] from this job file (default: the GP225 preset, tool 300 mm).
     #[arg(long)]
     job: Option<PathBuf>,
     /// Controller joint values [deg], comma-separated.
     #[arg(long, default_value = "0,30,0,0,-60,0", allow_hyphen_values = true)]
     q_deg: String,
-    /// Motors: "locked" (brakes) or "computed-torque" (PD on motor-side positions, Eq. 12-13).
-    #[arg(long, default_value = "locked")]
-    drives: String,
-    /// Computed-torque loop bandwidth [Hz].
-    #[arg(long, default_value_t = 20.0)]
-    bandwidth_hz: f64,
-    /// Links: "rigid" or "flexible" (GP225 link estimates as Craig-Bampton superelements).
-    #[arg(long, default_value = "rigid")]
-    links: String,
-    /// Fixed-interface modes per flexible link.
-    #[arg(long, default_value_t = 4)]
-    link_modes: usize,
+    /// Motors: "brakes" (held; default) or "computed-torque" (PD on motor-side positions, Eq. 12-13).
+    #[arg(long)]
+    drives: Option<String>,
+    /// Computed-torque loop bandwidth [Hz] (default 20).
+    #[arg(long)]
+    bandwidth_hz: Option<f64>,
+    /// Links: "rigid" (default) or "flexible" (GP225 link estimates as Craig-Bampton superelements).
+    #[arg(long)]
+    links: Option<String>,
+    /// Fixed-interface modes per flexible link (default 4).
+    #[arg(long)]
+    link_modes: Option<usize>,
 }
 
 impl DynamicModelArgs {

@@ -6,35 +6,33 @@
 
 use crate::atomic_write::{OutputError, save_workbook_atomic, write_atomic};
 use crate::cli::{load_job, parse_list};
-use robomach::craig_bampton::CraigBamptonOptions;
-use robomach::fe::gp225_links::gp225_link_estimates;
+use crate::dynamic_model::{DynamicsSettings, LinkModel, build_dynamic_model, parse_drives, parse_links};
 use robomach::frequency_response::{C64, frequency_grid, tool_receptance};
 use robomach::linearized_model::LinearizedModel;
 use robomach::modal_analysis::{ModalAnalysis, modal_analysis};
-use robomach::multibody_assembly::{
-    ComputedTorqueGains, DriveModel, FlexibleLinkAssembly, RigidLinkAssembly, flexible_links_from_estimates,
-};
-use robomach::rigid_body_dynamics::RobotInertia;
+use robomach::multibody_assembly::{ComputedTorqueGains, DriveModel};
+use robomach::process_dynamics::ModelAtPose;
 use robomach::robot::{Frame, Joints, Robot};
 use rust_xlsxwriter::{Format, Workbook, XlsxError};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// How the dynamic model is built (the options both commands share).
-#[derive(Debug, Clone, PartialEq)]
+/// How the dynamic model is built (the options both commands share). The model is the job's
+/// `[dynamics]` (or the defaults without a job), with the options given here replacing its keys.
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct ModelOptions {
-    /// Take robot and tool from this job file (default: the GP225 preset, tool 300 mm).
+    /// Take robot, tool and `[dynamics]` from this job file (default: the GP225 preset, tool 300 mm).
     pub job: Option<PathBuf>,
     /// Controller joint values [deg], comma-separated.
     pub q_deg: String,
-    /// "locked" (brakes) or "computed-torque" (Eq. 12-13).
-    pub drives: String,
+    /// "brakes" (or "locked") or "computed-torque" (Eq. 12-13).
+    pub drives: Option<String>,
     /// Computed-torque loop bandwidth [Hz].
-    pub bandwidth_hz: f64,
+    pub bandwidth_hz: Option<f64>,
     /// "rigid" or "flexible" (GP225 beam-link estimates reduced by Craig-Bampton).
-    pub links: String,
+    pub links: Option<String>,
     /// Fixed-interface modes kept per flexible link.
-    pub link_modes: usize,
+    pub link_modes: Option<usize>,
 }
 
 /// The model at the requested pose and a description of it.
@@ -48,76 +46,50 @@ pub struct PoseModel {
     pub spring_stiffness: [f64; 6],
 }
 
-/// Beam elements per flexible link of the GP225 estimates.
-const BEAM_ELEMENTS: usize = 8;
-/// Modal damping ratio of the flexible links (estimate).
-const LINK_DAMPING: f64 = 0.02;
+/// The job's (or the default) `[dynamics]` with the command-line options applied.
+fn model_settings(opts: &ModelOptions, base: DynamicsSettings) -> Result<DynamicsSettings, String> {
+    let mut s = base;
+    let (modes, zeta) = match s.links {
+        LinkModel::Flexible { modes, damping_ratio } => (modes, damping_ratio),
+        LinkModel::Rigid => (4, 0.02),
+    };
+    if opts.links.is_some() || opts.link_modes.is_some() {
+        let word = opts.links.as_deref().unwrap_or(if s.links == LinkModel::Rigid { "rigid" } else { "flexible" });
+        s.links = parse_links(word, opts.link_modes.unwrap_or(modes), zeta).map_err(|e| format!("--links/--link-modes: {e}"))?;
+    }
+    if opts.drives.is_some() || opts.bandwidth_hz.is_some() {
+        let (bw, dr, word) = match s.drives {
+            DriveModel::ComputedTorque(g) => (g.bandwidth_hz, g.damping_ratio, "computed-torque"),
+            _ => (ComputedTorqueGains::default().bandwidth_hz, ComputedTorqueGains::default().damping_ratio, "brakes"),
+        };
+        let word = opts.drives.as_deref().unwrap_or(word);
+        s.drives =
+            parse_drives(word, opts.bandwidth_hz.unwrap_or(bw), dr).map_err(|e| format!("--drives/--bandwidth-hz: {e}"))?;
+    }
+    Ok(s)
+}
 
-/// Builds the model described by `opts`.
+/// Builds the model described by `opts` ([`build_dynamic_model`]) at its pose.
 pub fn pose_model(opts: &ModelOptions) -> Result<PoseModel, String> {
-    let (robot, tcp) = match &opts.job {
+    let (robot, tcp, base) = match &opts.job {
         Some(p) => {
             let j = load_job(p)?;
-            (j.robot, Frame::from(&j.cell.tcp))
+            (j.robot, Frame::from(&j.cell.tcp), j.dynamics)
         }
-        None => (Robot::gp225(), Frame::from(&robomach::cell::tcp_along_flange_z(0.3))),
+        None => (Robot::gp225(), Frame::from(&robomach::cell::tcp_along_flange_z(0.3)), DynamicsSettings::default()),
     };
-    if robot.name != Robot::gp225().name {
-        return Err(format!(
-            "inertial data are available only for the GP225 preset (estimates); robot \"{}\" has none",
-            robot.name
-        ));
-    }
+    let settings = model_settings(opts, base)?;
     let qd = parse_list::<6>("--q-deg", &opts.q_deg)?;
     let q = Joints::from_fn(|i, _| qd[i].to_radians());
     if !robot.within_limits(&q, 0.0) {
         return Err(format!("--q-deg: {} is outside the joint limits of {}", opts.q_deg, robot.name));
     }
-    let drives = match opts.drives.as_str() {
-        "locked" => DriveModel::BrakesLocked,
-        "computed-torque" => {
-            if !(opts.bandwidth_hz.is_finite() && opts.bandwidth_hz > 0.0) {
-                return Err(format!("--bandwidth-hz: must be > 0, got {}", opts.bandwidth_hz));
-            }
-            DriveModel::ComputedTorque(ComputedTorqueGains { bandwidth_hz: opts.bandwidth_hz, ..ComputedTorqueGains::default() })
-        }
-        other => return Err(format!("--drives: expected \"locked\" or \"computed-torque\", got \"{other}\"")),
-    };
-    let inertia = RobotInertia::gp225(&robot);
-    let mut description = vec![
-        format!("{} at q = [{}] deg, TCP {:.1} mm from the flange", robot.name, opts.q_deg, tcp.p.norm() * 1e3),
-        match drives {
-            DriveModel::BrakesLocked => "drives: brakes locked (joint-spring model, Eq. 10-11 in dynamics)".to_string(),
-            _ => format!(
-                "drives: computed torque, PD on motor-side positions (Eq. 12-13), {} Hz, critically damped",
-                opts.bandwidth_hz
-            ),
-        },
-    ];
-    let model = match opts.links.as_str() {
-        "rigid" => {
-            description.push("links: rigid".into());
-            RigidLinkAssembly::new(&robot, &inertia, &tcp, drives).map_err(|e| e.to_string())?.model_at(&q)
-        }
-        "flexible" => {
-            if opts.link_modes == 0 || opts.link_modes > 50 {
-                return Err(format!("--link-modes: expected 1 to 50, got {}", opts.link_modes));
-            }
-            let cb = CraigBamptonOptions { max_modes: opts.link_modes, ..CraigBamptonOptions::default() };
-            let links = flexible_links_from_estimates(&gp225_link_estimates(), BEAM_ELEMENTS, &cb, LINK_DAMPING)
-                .map_err(|e| e.to_string())?;
-            description.push(format!(
-                "links: flexible, GP225 box-member ESTIMATES ({BEAM_ELEMENTS} Timoshenko beams each), Craig-Bampton with {} modes per link, {:.0} % modal damping",
-                opts.link_modes,
-                LINK_DAMPING * 100.0
-            ));
-            FlexibleLinkAssembly::new(&robot, &inertia, links, &tcp, drives).map_err(|e| e.to_string())?.model_at(&q)
-        }
-        other => return Err(format!("--links: expected \"rigid\" or \"flexible\", got \"{other}\"")),
-    };
+    let (assembly, lines) = build_dynamic_model(&robot, &tcp, &settings)?;
+    let model = assembly.model_at(&q);
+    let mut description =
+        vec![format!("{} at q = [{}] deg, TCP {:.1} mm from the flange", robot.name, opts.q_deg, tcp.p.norm() * 1e3)];
+    description.extend(lines);
     description.push(format!("{} generalized coordinates", model.n_dof()));
-    description
-        .push(format!("({}; joint stiffness/damping: published Digital-Model values, x10^3 scale, see data.md)", inertia.note));
     let spring_stiffness = std::array::from_fn(|j| robot.joints[j].stiffness);
     Ok(PoseModel { model, description, spring_stiffness })
 }
@@ -411,22 +383,17 @@ mod tests {
     use super::*;
 
     fn opts() -> ModelOptions {
-        ModelOptions {
-            job: None,
-            q_deg: "0,30,0,0,-60,0".into(),
-            drives: "locked".into(),
-            bandwidth_hz: 20.0,
-            links: "rigid".into(),
-            link_modes: 4,
-        }
+        ModelOptions { job: None, q_deg: "0,30,0,0,-60,0".into(), ..Default::default() }
     }
 
     #[test]
     fn bad_options_are_named() {
-        let e = pose_model(&ModelOptions { drives: "brake".into(), ..opts() }).unwrap_err();
+        let e = pose_model(&ModelOptions { drives: Some("brake".into()), ..opts() }).unwrap_err();
         assert!(e.contains("--drives") && e.contains("brake"), "{e}");
-        let e = pose_model(&ModelOptions { links: "soft".into(), ..opts() }).unwrap_err();
+        let e = pose_model(&ModelOptions { links: Some("soft".into()), ..opts() }).unwrap_err();
         assert!(e.contains("--links"), "{e}");
+        let e = pose_model(&ModelOptions { links: Some("flexible".into()), link_modes: Some(0), ..opts() }).unwrap_err();
+        assert!(e.contains("--link-modes") && e.contains("1 to 50"), "{e}");
         let e = pose_model(&ModelOptions { q_deg: "0,200,0,0,0,0".into(), ..opts() }).unwrap_err();
         assert!(e.contains("outside the joint limits"), "{e}");
         let dir = std::env::temp_dir().join(format!("robomach-frf-bad-{}", std::process::id()));
