@@ -10,8 +10,8 @@
 //! - `flexible_path_modal_1khz_60s`: the flexible-link model along a 60 s toolpath (a zig-zag of
 //!   100 mm lines, 1.5 mm step-over, CL points every mm, 2,500 mm/min) with the pose updates of
 //!   `simulate_process` (model rebuilt and modes <= 1 kHz re-computed whenever a joint moved more
-//!   than 1 mrad, state carried over in physical coordinates): the "<= 2 s on one core"
-//!   case. Run it on one core: `RAYON_NUM_THREADS=1 taskset -c 0 cargo bench -p robomach --bench
+//!   than 2 mrad, 1,251 times; the state carried over in pose-invariant physical coordinates; the
+//!   static response exact at every point): the "<= 2 s on one core" case. Run it on one core: `RAYON_NUM_THREADS=1 taskset -c 0 cargo bench -p robomach --bench
 //!   process_dynamics -- flexible_path` (the simulation itself is sequential).
 //!
 //! Each iteration includes building the model at the pose and discretizing it (for the path: at
@@ -102,7 +102,7 @@ fn bench(c: &mut Criterion) {
     });
     // The 60 s path (same as `examples/dynamics_case2.rs`).
     let (dm, pts, poses, ops, quasi) = path_case(&robot, &op);
-    let settings = ProcessSettings { modal_cutoff_hz: Some(1000.0), ..Default::default() };
+    let settings = ProcessSettings { modal_cutoff_hz: Some(1000.0), rediscretize_joint_change: 2e-3, ..Default::default() };
     g.bench_function("flexible_path_modal_1khz_60s", |b| {
         b.iter(|| black_box(simulate_process(&dm, &flexible, &pts, &poses, &ops, &quasi, &settings).expect("path").steps))
     });

@@ -364,6 +364,9 @@ pub struct FlexibleLinkAssembly {
     /// First global index of each flexible link's coordinates.
     offsets: Vec<usize>,
     link_damping: Vec<DMatrix<f64>>,
+    /// Per flexible link: the static compliance of its distal interface with the proximal one
+    /// clamped (6 x 6, mesh frame, [m/N, rad/(N m)]); `None` for rigid links.
+    distal_compliance: Vec<Option<Matrix6<f64>>>,
     dof_names: Vec<String>,
 }
 
@@ -449,7 +452,32 @@ impl FlexibleLinkAssembly {
                 link_damping.push(DMatrix::zeros(0, 0));
             }
         }
-        Ok(FlexibleLinkAssembly { rigid, links: links.to_vec(), zero, joint_points, offsets, link_damping, dof_names })
+        let mut distal_compliance = Vec::new();
+        for (i, l) in links.iter().enumerate() {
+            distal_compliance.push(match l {
+                LinkBody::Flexible(f) => {
+                    // Craig-Bampton: the boundary stiffness is the exact static condensation (the
+                    // fixed-interface modes do not couple statically), so clamping the proximal
+                    // interface leaves the distal 6 x 6 block.
+                    let k = f.superelement.stiffness_matrix.view((6, 6), (6, 6)).into_owned();
+                    let k = Matrix6::from_fn(|r, c| 0.5 * (k[(r, c)] + k[(c, r)]));
+                    Some(k.cholesky().map(|c| c.inverse()).ok_or_else(|| {
+                        AssemblyError(format!("link {}: the distal interface stiffness is not positive definite", i + 1))
+                    })?)
+                }
+                LinkBody::Rigid => None,
+            });
+        }
+        Ok(FlexibleLinkAssembly {
+            rigid,
+            links: links.to_vec(),
+            zero,
+            joint_points,
+            offsets,
+            link_damping,
+            distal_compliance,
+            dof_names,
+        })
     }
 
     /// Number of generalized coordinates.
@@ -460,6 +488,103 @@ impl FlexibleLinkAssembly {
     /// The rigid-link model with the same joints, drives and inertial data (the controller's model).
     pub fn rigid(&self) -> &RigidLinkAssembly {
         &self.rigid
+    }
+
+    /// The static tool compliance `D K^-1 D^T` [m/N] of the model at `q` in closed form, without
+    /// assembling it: a serial chain loaded at the tool, so the compliances of its members add
+    /// (springs in series): per joint `J_i (1/k_i) J_i^T` (`J_i = a_i x (p_tool - o_i)`, Eq. 10-11),
+    /// under control plus the servo's `J_v K_c^-1 J_v^T` (Eq. 12-13), and per flexible link its
+    /// clamped-proximal distal compliance `C_i` rotated into the base and carried to the tool,
+    /// `[1, -r~] C_i [1; r~]` with `r = p_tool - p_distal`. Costs microseconds (the assembled
+    /// model's Cholesky is the test oracle).
+    pub fn static_tool_compliance(&self, q: &Joints) -> Matrix3<f64> {
+        let f = self.rigid.chain.frames(q);
+        let tool = f.flange.compose(&self.rigid.tcp).p;
+        let mut c = Matrix3::zeros();
+        let mut jv = nalgebra::Matrix3x6::zeros();
+        for i in 0..NJ {
+            let j = f.axis[i].cross(&(tool - f.joint[i].p));
+            jv.set_column(i, &j);
+            c += j * j.transpose() / self.rigid.spring_stiffness[i];
+            if let (Some(ci), LinkBody::Flexible(fl)) = (&self.distal_compliance[i], &self.links[i]) {
+                let r = f.joint[i].r * self.zero.joint[i].r.transpose();
+                let x = Vector3::from(fl.superelement.interface_positions[1]);
+                let pd = r * (x - self.zero.joint[i].p) + f.joint[i].p;
+                let rx = (tool - pd).cross_matrix();
+                // T = [1, -r~] blockdiag(R, R): tool translation per distal (translation, rotation).
+                let mut t = nalgebra::Matrix3x6::zeros();
+                t.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+                t.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-rx * r));
+                c += t * ci * t.transpose();
+            }
+        }
+        if self.rigid.drives.has_motor_coordinates() {
+            let m_hat = self.rigid.link_mass_matrix(q) + Matrix6::from_diagonal(&self.rigid.rotor);
+            let (kc, _) = self.rigid.drives.control_matrices(&m_hat);
+            if let Some(kc) = kc.cholesky() {
+                c += jv * kc.inverse() * jv.transpose();
+            }
+        }
+        (c + c.transpose()) * 0.5
+    }
+
+    /// Re-express a state vector `x` (displacements or velocities) of the model at `from` in the
+    /// coordinates of the model at `to`, keeping the physical deformation: the spring, motor and
+    /// modal coordinates are pose-invariant, the distal-interface coordinates (base axes) are not,
+    /// so each link's deformation relative to the rigid motion of its proximal interface, in the
+    /// link's own frame, is kept (`e_i = blockdiag(R_i, R_i)' (u_d - T u_p)`). Allocation-free.
+    pub fn carry_state(&self, from: &Joints, to: &Joints, x: &mut nalgebra::DVector<f64>) {
+        if from == to || x.len() != self.n_dof() {
+            return;
+        }
+        self.map_link_coordinates(from, x, true);
+        self.map_link_coordinates(to, x, false);
+    }
+
+    /// Distal-interface coordinates of `x` at `q`: absolute (base axes) to link-relative
+    /// (`to_relative`) or back, by the recursion of [`FlexibleLinkAssembly::model_at`] on vectors.
+    fn map_link_coordinates(&self, q: &Joints, x: &mut nalgebra::DVector<f64>, to_relative: bool) {
+        let motors = self.rigid.drives.has_motor_coordinates();
+        let f = self.rigid.chain.frames(q);
+        let place = |i: usize, p: &Vector3<f64>| -> Vector3<f64> {
+            f.joint[i].r * (self.zero.joint[i].r.transpose() * (p - self.zero.joint[i].p)) + f.joint[i].p
+        };
+        // rigid small motion (translation t, rotation w) of a node moved from a to b
+        let carry = |t: Vector3<f64>, w: Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>| t + w.cross(&(b - a));
+        let (mut nt, mut nw) = (Vector3::zeros(), Vector3::zeros());
+        let mut node_p = place(0, &self.joint_points[0]);
+        for i in 0..NJ {
+            let ji = place(i, &self.joint_points[i]);
+            let joint = x[i] + if motors { x[NJ + i] } else { 0.0 };
+            let (pt, pw) = (carry(nt, nw, &node_p, &ji), nw + f.axis[i] * joint);
+            match &self.links[i] {
+                LinkBody::Rigid => {
+                    (nt, nw) = (pt, pw);
+                    node_p = ji;
+                }
+                LinkBody::Flexible(fl) => {
+                    let off = self.offsets[i];
+                    let pd = place(i, &Vector3::from(fl.superelement.interface_positions[1]));
+                    let (rt, rw) = (carry(pt, pw, &ji, &pd), pw);
+                    let r = f.joint[i].r * self.zero.joint[i].r.transpose(); // local -> base
+                    let get = |k: usize| Vector3::new(x[off + k], x[off + k + 1], x[off + k + 2]);
+                    let (dt, dw) = if to_relative {
+                        let (dt, dw) = (get(0), get(3));
+                        let (et, ew) = (r.transpose() * (dt - rt), r.transpose() * (dw - rw));
+                        x.rows_mut(off, 3).copy_from(&et);
+                        x.rows_mut(off + 3, 3).copy_from(&ew);
+                        (dt, dw)
+                    } else {
+                        let (dt, dw) = (rt + r * get(0), rw + r * get(3));
+                        x.rows_mut(off, 3).copy_from(&dt);
+                        x.rows_mut(off + 3, 3).copy_from(&dw);
+                        (dt, dw)
+                    };
+                    (nt, nw) = (dt, dw);
+                    node_p = pd;
+                }
+            }
+        }
     }
 
     /// The linear model at controller joint values `q` [rad].
@@ -824,6 +949,46 @@ mod flexible_tests {
         let e = extra.symmetric_eigen().eigenvalues;
         assert!(e.iter().all(|&v| v >= -1e-12 * static_c(&rigid).amax()), "{e:?}");
         assert!(e.amax() > 0.0);
+    }
+
+    #[test]
+    fn closed_form_static_compliance_equals_the_assembled_model() {
+        // Oracle: D K^-1 D^T of the assembled model (Cholesky), at two poses, with held and
+        // controlled drives, and with one link rigid.
+        let robot = Robot::gp225();
+        let inertia = RobotInertia::gp225(&robot);
+        let mut l = links(1.0);
+        l[3] = LinkBody::Rigid;
+        for drives in [DriveModel::BrakesLocked, DriveModel::ComputedTorque(ComputedTorqueGains::default())] {
+            let asm = FlexibleLinkAssembly::new(&robot, &inertia, l.clone(), &tcp(), drives).unwrap();
+            for q in [oracle_q(), Joints::from_fn(|i, _| [23.0f64, -41.0, 57.0, 130.0, -77.0, 211.0][i].to_radians())] {
+                let m = asm.model_at(&q);
+                let c = &m.tool_map * m.stiffness.clone().cholesky().unwrap().solve(&m.tool_map.transpose());
+                let cf = asm.static_tool_compliance(&q);
+                let err = (0..9).map(|k| (c[(k / 3, k % 3)] - cf[(k / 3, k % 3)]).abs()).fold(0.0, f64::max);
+                assert!(err <= 1e-8 * cf.amax(), "{drives:?}: {err:e} of {:e}", cf.amax());
+            }
+        }
+    }
+
+    #[test]
+    fn carried_state_keeps_the_link_deformation_energy_and_round_trips() {
+        // The elastic energy u' K u is pose-invariant physics: a state carried from one pose to
+        // another keeps it (oracle: the assembled K at both poses); carrying back is the identity.
+        let robot = Robot::gp225();
+        let inertia = RobotInertia::gp225(&robot);
+        let asm = FlexibleLinkAssembly::new(&robot, &inertia, links(1.0), &tcp(), DriveModel::BrakesLocked).unwrap();
+        let (qa, qb) = (oracle_q(), Joints::from_fn(|i, _| [23.0f64, -41.0, 57.0, 130.0, -77.0, 211.0][i].to_radians()));
+        let (ma, mb) = (asm.model_at(&qa), asm.model_at(&qb));
+        let n = ma.n_dof();
+        let u0 = nalgebra::DVector::from_fn(n, |i, _| 1e-4 * ((i as f64 * 0.77).sin() + 0.3));
+        let mut u = u0.clone();
+        asm.carry_state(&qa, &qb, &mut u);
+        let (ea, eb) = (u0.dot(&(&ma.stiffness * &u0)), u.dot(&(&mb.stiffness * &u)));
+        assert!((ea - eb).abs() <= 1e-9 * ea, "{ea:e} vs {eb:e}");
+        assert!((&u - &u0).amax() > 1e-6, "the distal coordinates change with the pose");
+        asm.carry_state(&qb, &qa, &mut u);
+        assert!((&u - &u0).amax() <= 1e-15, "{:e}", (&u - &u0).amax());
     }
 
     #[test]

@@ -54,6 +54,21 @@ pub trait ModelAtPose: Sync {
     fn model_at(&self, q: &Joints) -> LinearizedModel;
     /// Rewrite `model` (from [`ModelAtPose::model_at`]) for `q`, without allocating.
     fn update(&self, q: &Joints, model: &mut LinearizedModel);
+    /// Whether [`ModelAtPose::update`] is cheap enough for every toolpath point (otherwise the
+    /// model is rebuilt only at re-discretizations). Default: true.
+    fn cheap_update(&self) -> bool {
+        true
+    }
+    /// The exact static tool compliance `D K^-1 D^T` [m/N] at `q`, if the builder has a fast
+    /// closed form (used to keep the modal time simulation's static response exact at every
+    /// point). Default: none.
+    fn static_tool_compliance(&self, _q: &Joints) -> Option<nalgebra::Matrix3<f64>> {
+        None
+    }
+    /// Re-express a state vector (displacements or velocities) of the model at `from` in the
+    /// coordinates of the model at `to`, keeping its physical meaning. Default: the identity
+    /// (coordinates that do not depend on the pose, e.g. joint deflections).
+    fn carry_state(&self, _from: &Joints, _to: &Joints, _x: &mut DVector<f64>) {}
 }
 
 impl ModelAtPose for RigidLinkAssembly {
@@ -69,9 +84,19 @@ impl ModelAtPose for crate::multibody_assembly::FlexibleLinkAssembly {
     fn model_at(&self, q: &Joints) -> LinearizedModel {
         crate::multibody_assembly::FlexibleLinkAssembly::model_at(self, q)
     }
-    /// Rebuilds the model (the flexible assembly has no in-place update; called once per point).
+    /// Rebuilds the model (the flexible assembly has no in-place update).
     fn update(&self, q: &Joints, model: &mut LinearizedModel) {
         *model = crate::multibody_assembly::FlexibleLinkAssembly::model_at(self, q);
+    }
+    /// The rebuild costs about as much as a modal re-discretization: only at re-discretizations.
+    fn cheap_update(&self) -> bool {
+        false
+    }
+    fn static_tool_compliance(&self, q: &Joints) -> Option<nalgebra::Matrix3<f64>> {
+        Some(crate::multibody_assembly::FlexibleLinkAssembly::static_tool_compliance(self, q))
+    }
+    fn carry_state(&self, from: &Joints, to: &Joints, x: &mut DVector<f64>) {
+        crate::multibody_assembly::FlexibleLinkAssembly::carry_state(self, from, to, x)
     }
 }
 
@@ -173,16 +198,20 @@ impl Stepper {
             Some(cut) => Stepper::Modal(Box::new(ModalIntegrator::new(lin, cut, h, settings.scheme)?)),
         })
     }
-    /// Re-discretize at `lin` (step `h`), carrying the physical state over (`u`, `v`: scratch).
+    /// Re-discretize at `lin` (step `h`, pose `to`), carrying the physical state over from the
+    /// coordinates of pose `from` (`u`, `v`: scratch).
     fn rediscretize(
         &mut self,
         lin: &LinearizedModel,
         h: f64,
         settings: &ProcessSettings,
+        (builder, from, to): (&impl ModelAtPose, &Joints, &Joints),
         u: &mut DVector<f64>,
         v: &mut DVector<f64>,
     ) -> Result<(), IntegrationError> {
         self.state(u, v);
+        builder.carry_state(from, to, u);
+        builder.carry_state(from, to, v);
         *self = Stepper::new(lin, h, settings)?;
         self.set_state(u, v);
         Ok(())
@@ -205,6 +234,12 @@ impl Stepper {
         match self {
             Stepper::Full(i) => i.set_tool_map(d),
             Stepper::Modal(i) => i.set_tool_map(d),
+        }
+    }
+    /// Modal: make the static response exact at the current pose (no-op for the full model).
+    fn set_static_compliance(&mut self, c: &nalgebra::Matrix3<f64>) {
+        if let Stepper::Modal(i) = self {
+            i.set_static_compliance(c);
         }
     }
     fn state(&mut self, u: &mut DVector<f64>, v: &mut DVector<f64>) {
@@ -334,22 +369,26 @@ pub fn simulate_process(
                 h = hi;
                 samples = ni;
                 integ
-                    .rediscretize(&lin, h, settings, &mut u, &mut v)
+                    .rediscretize(&lin, h, settings, (builder, &discretized_at, &discretized_at), &mut u, &mut v)
                     .map_err(|error| ProcessError::Integration { point: i, error })?;
                 discretizations += 1;
             }
         }
         let reachable = pose.status.has_deviation();
         if reachable {
-            builder.update(&pose.q, &mut lin);
             if (pose.q - discretized_at).amax() > settings.rediscretize_joint_change {
+                builder.update(&pose.q, &mut lin);
                 integ
-                    .rediscretize(&lin, h, settings, &mut u, &mut v)
+                    .rediscretize(&lin, h, settings, (builder, &discretized_at, &pose.q), &mut u, &mut v)
                     .map_err(|error| ProcessError::Integration { point: i, error })?;
                 discretized_at = pose.q;
                 discretizations += 1;
-            } else {
+            } else if builder.cheap_update() {
+                builder.update(&pose.q, &mut lin);
                 integ.set_tool_map(&lin.tool_map);
+            }
+            if let Some(c) = builder.static_tool_compliance(&pose.q) {
+                integ.set_static_compliance(&c);
             }
         }
         let cutting = reachable && base_forces(model, p, operations, &mut forces);
@@ -707,45 +746,55 @@ mod tests {
     #[test]
     fn modal_truncation_along_the_path_agrees_with_the_full_flexible_model() {
         // Flexible links (GP225 estimates, 6 Timoshenko beams and 4 Craig-Bampton modes per link,
-        // 66 DOF) on 12 mm of path with pose updates. Oracle: the full model, same pose updates.
+        // 66 DOF) on 12 mm of path with pose updates, after an 8 s first segment (the cut-entry
+        // transient decays, as in `pose_updates_follow_the_path`). Oracle: the full model
+        // re-discretized at every point.
         use crate::craig_bampton::CraigBamptonOptions;
         use crate::multibody_assembly::{FlexibleLinkAssembly, flexible_links_from_estimates};
-        let s = setup(13, 1e-3, DriveModel::BrakesLocked);
+        let mut s = setup(13, 1e-3, DriveModel::BrakesLocked);
+        s.points[1].feed = 1e-3 / 8.0;
         let robot = Robot::gp225();
         let options = CraigBamptonOptions { max_modes: 4, ..Default::default() };
         let links = flexible_links_from_estimates(&crate::fe::gp225_links::gp225_link_estimates(), 6, &options, 0.02).unwrap();
-        let flex = FlexibleLinkAssembly::new(
-            &robot,
-            &RobotInertia::gp225(&robot),
-            links,
-            &Frame::from(&cell().tcp),
-            DriveModel::BrakesLocked,
-        )
-        .unwrap();
-        let run = |cut: Option<f64>| {
-            let settings = ProcessSettings { modal_cutoff_hz: cut, ..Default::default() };
+        let inertia = RobotInertia::gp225(&robot);
+        let flex =
+            FlexibleLinkAssembly::new(&robot, &inertia, links, &Frame::from(&cell().tcp), DriveModel::BrakesLocked).unwrap();
+        let run = |cut: Option<f64>, thr: f64| {
+            let settings = ProcessSettings { modal_cutoff_hz: cut, rediscretize_joint_change: thr, ..Default::default() };
             simulate_process(&s.model, &flex, &s.points, &s.poses, &s.ops, &s.quasi, &settings).unwrap()
         };
-        let (full, modal) = (run(None), run(Some(1000.0)));
-        assert_eq!(full.discretizations, modal.discretizations);
-        assert!(full.discretizations > 2, "the path must cross re-discretizations: {}", full.discretizations);
-        let (mut worst_mean, mut worst_peak) = (0.0f64, 0.0f64);
-        for (a, b) in full.points.iter().zip(&modal.points).skip(1) {
-            let m = a.deviation_base.mean.norm();
-            worst_mean = worst_mean.max((a.deviation_base.mean - b.deviation_base.mean).norm() / m);
-            worst_peak = worst_peak.max((a.peak_norm - b.peak_norm).abs() / a.peak_norm);
-        }
+        let reference = run(None, 0.0);
+        let worst = |r: &ProcessResult| {
+            let (mut mean, mut peak) = (0.0f64, 0.0f64);
+            for (a, b) in reference.points.iter().zip(&r.points).skip(1) {
+                mean = mean.max((a.deviation_base.mean - b.deviation_base.mean).norm() / a.deviation_base.mean.norm());
+                peak = peak.max((a.peak_norm - b.peak_norm).abs() / a.peak_norm);
+            }
+            (mean, peak)
+        };
+        // The truncation alone (same pose updates): modes <= 1 kHz + residual flexibility.
+        let modal = run(Some(1000.0), 0.0);
+        assert_eq!(modal.discretizations, 13, "one per point");
+        let (mean, peak) = worst(&modal);
+        eprintln!("modal (<= 1 kHz) vs full, every point: mean {mean:.2e}, peak {peak:.2e} relative");
+        assert!(mean < 2e-4 && peak < 2e-4, "measured 2.9e-5, 1.8e-5: {mean:e}, {peak:e}");
+        // The benchmark's settings: re-discretized after 2 mrad (frozen modes and tool map in
+        // between, the static response kept exact at every point); the rigid-link model's own
+        // error at 2 mrad on this path is 4.5e-4 (mean) and 4.0e-4 (peak).
+        let coarse = run(Some(1000.0), 2e-3);
+        assert!(coarse.discretizations < 9, "{}", coarse.discretizations);
+        let (mean, peak) = worst(&coarse);
         eprintln!(
-            "modal (<= 1 kHz) vs full along the path, {} discretizations: mean {worst_mean:.2e}, peak {worst_peak:.2e} relative",
-            full.discretizations
+            "modal, 2 mrad ({} discretizations) vs full, every point: mean {mean:.2e}, peak {peak:.2e}",
+            coarse.discretizations
         );
-        assert!(worst_mean < 1e-3 && worst_peak < 1e-3, "mean {worst_mean:e}, peak {worst_peak:e}");
+        assert!(mean < 1.5e-3 && peak < 2.5e-3, "measured 7.2e-4, 1.2e-3: {mean:e}, {peak:e}");
         // Flexible links are softer than the rigid-link model with the same joints: larger means.
         let rigid = simulate_process(&s.model, &s.assembly, &s.points, &s.poses, &s.ops, &s.quasi, &Default::default()).unwrap();
         let last = s.points.len() - 1;
-        let (mf, mr) = (full.points[last].deviation_base.mean.norm(), rigid.points[last].deviation_base.mean.norm());
+        let (mf, mr) = (reference.points[last].deviation_base.mean.norm(), rigid.points[last].deviation_base.mean.norm());
         eprintln!("last point mean deviation: flexible {mf:e} m, rigid {mr:e} m");
-        assert!(mf > mr && mf < 1.5 * mr, "flexible {mf:e} vs rigid {mr:e}");
+        assert!(mf > mr && mf < 1.1 * mr, "flexible {mf:e} vs rigid {mr:e}");
     }
 
     #[test]

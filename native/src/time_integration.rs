@@ -364,15 +364,17 @@ pub struct ModalTruncation {
     /// `Phi_m^T M` (m x n): the modal amplitudes of a physical state, `eta = Phi_m^T M u`
     /// (M-orthogonal projection onto the kept modes).
     pub projection: DMatrix<f64>,
-    /// Residual flexibility in generalized coordinates `G = K^-1 - Phi_m Omega_m^-2 Phi_m^T`
-    /// (n x n), so that `residual = D G D^T` for any tool map `D` on the same coordinates.
-    pub residual_flexibility: DMatrix<f64>,
 }
 
 impl ModalTruncation {
     /// Keep the modes below `cutoff_hz` (undamped, Eq. 7, by a dense symmetric eigen-solution of
     /// `L^-1 K L^-T`, `M = L L^T`).
     pub fn new(model: &LinearizedModel, cutoff_hz: f64) -> Result<Self, IntegrationError> {
+        Ok(Self::with_stiffness_factor(model, cutoff_hz)?.0)
+    }
+
+    /// [`ModalTruncation::new`] and the Cholesky factor of `K` it used.
+    fn with_stiffness_factor(model: &LinearizedModel, cutoff_hz: f64) -> Result<(Self, Cholesky<f64, Dyn>), IntegrationError> {
         model.validate()?;
         let chol = Cholesky::new(model.mass.clone()).ok_or(IntegrationError::NotPositiveDefinite("mass matrix"))?;
         let l = chol.l();
@@ -403,15 +405,13 @@ impl ModalTruncation {
         let dm = &model.tool_map * &phi;
         let cm = phi.transpose() * &model.damping * &phi;
         let w2 = DVector::from_iterator(m, kept.iter().map(|&i| eig.eigenvalues[i]));
-        let mut g =
-            Cholesky::new(model.stiffness.clone()).ok_or(IntegrationError::NotPositiveDefinite("stiffness matrix"))?.inverse();
+        let k_chol = Cholesky::new(model.stiffness.clone()).ok_or(IntegrationError::NotPositiveDefinite("stiffness matrix"))?;
+        let r = &model.tool_map * k_chol.solve(&model.tool_map.transpose());
+        let mut residual = nalgebra::Matrix3::from_fn(|i, j| 0.5 * (r[(i, j)] + r[(j, i)]));
         for c in 0..m {
-            let col = phi.column(c);
-            g.ger(-1.0 / w2[c], &col, &col, 1.0);
+            let d = Vector3::new(dm[(0, c)], dm[(1, c)], dm[(2, c)]);
+            residual -= d * d.transpose() / w2[c];
         }
-        let g = (&g + g.transpose()) * 0.5;
-        let r = &model.tool_map * &g * model.tool_map.transpose();
-        let residual = nalgebra::Matrix3::from_fn(|i, j| 0.5 * (r[(i, j)] + r[(j, i)]));
         let projection = phi.transpose() * &model.mass;
         let reduced = LinearizedModel {
             dof_names: kept.iter().enumerate().map(|(c, _)| format!("mode {}", c + 1)).collect(),
@@ -420,7 +420,7 @@ impl ModalTruncation {
             stiffness: DMatrix::from_diagonal(&w2),
             tool_map: dm,
         };
-        Ok(ModalTruncation { reduced, residual, frequencies_hz, modes: phi, projection, residual_flexibility: g })
+        Ok((ModalTruncation { reduced, residual, frequencies_hz, modes: phi, projection }, k_chol))
     }
 
     /// Tool deviation [m] at a step end: the kept modes' `D_m eta` plus the residual response to
@@ -443,8 +443,10 @@ impl ModalTruncation {
 pub struct ModalIntegrator {
     truncation: ModalTruncation,
     integ: Integrator,
-    /// Scratch: `D G` (3 x n).
-    dg: DMatrix<f64>,
+    /// Cholesky factor of the full model's K (for the residual of a new tool map).
+    k_chol: Cholesky<f64, Dyn>,
+    /// Scratch: `K^-1 D^T` (n x 3).
+    kd: DMatrix<f64>,
     /// Scratch: modal amplitudes and rates (m).
     eta: DVector<f64>,
     deta: DVector<f64>,
@@ -453,10 +455,17 @@ pub struct ModalIntegrator {
 impl ModalIntegrator {
     /// Truncate `model` at `cutoff_hz` [Hz] and discretize the kept modes at step `h` [s].
     pub fn new(model: &LinearizedModel, cutoff_hz: f64, h: f64, scheme: Scheme) -> Result<Self, IntegrationError> {
-        let truncation = ModalTruncation::new(model, cutoff_hz)?;
+        let (truncation, k_chol) = ModalTruncation::with_stiffness_factor(model, cutoff_hz)?;
         let integ = Integrator::new(&truncation.reduced, h, scheme)?;
         let (n, m) = (model.n_dof(), truncation.reduced.n_dof());
-        Ok(ModalIntegrator { truncation, integ, dg: DMatrix::zeros(3, n), eta: DVector::zeros(m), deta: DVector::zeros(m) })
+        Ok(ModalIntegrator {
+            truncation,
+            integ,
+            k_chol,
+            kd: DMatrix::zeros(n, 3),
+            eta: DVector::zeros(m),
+            deta: DVector::zeros(m),
+        })
     }
 
     /// The truncation (kept modes, residual, all frequencies).
@@ -482,18 +491,32 @@ impl ModalIntegrator {
     }
 
     /// Replace the tool map `D` (3 x n, full coordinates), e.g. the one of a neighbouring pose:
-    /// `D_m = D Phi_m`, `R = D G D^T`. Allocation-free.
+    /// `D_m = D Phi_m`, `R = D K^-1 D^T - D_m Omega_m^-2 D_m^T`. Allocation-free.
     pub fn set_tool_map(&mut self, d: &DMatrix<f64>) {
         let t = &mut self.truncation;
         t.reduced.tool_map.gemm(1.0, d, &t.modes, 0.0);
         self.integ.set_tool_map(&t.reduced.tool_map);
-        self.dg.gemm(1.0, d, &t.residual_flexibility, 0.0);
+        d.transpose_to(&mut self.kd);
+        self.k_chol.solve_mut(&mut self.kd);
+        let mut c = nalgebra::Matrix3::zeros();
         for i in 0..3 {
             for j in 0..3 {
-                t.residual[(i, j)] = (0..d.ncols()).map(|k| self.dg[(i, k)] * d[(j, k)]).sum();
+                c[(i, j)] = (0..d.ncols()).map(|k| d[(i, k)] * self.kd[(k, j)]).sum();
             }
         }
-        let r = t.residual;
+        self.set_static_compliance(&c);
+    }
+
+    /// Set the residual so that the static tool compliance is `c` [m/N] (3 x 3, e.g. the exact one
+    /// of the pose the tool map belongs to): `R = c - D_m Omega_m^-2 D_m^T`. Allocation-free.
+    pub fn set_static_compliance(&mut self, c: &nalgebra::Matrix3<f64>) {
+        let t = &mut self.truncation;
+        let mut r = *c;
+        for k in 0..t.reduced.n_dof() {
+            let w2 = t.reduced.stiffness[(k, k)];
+            let d = Vector3::new(t.reduced.tool_map[(0, k)], t.reduced.tool_map[(1, k)], t.reduced.tool_map[(2, k)]);
+            r -= d * d.transpose() / w2;
+        }
         t.residual = (r + r.transpose()) * 0.5;
     }
 
