@@ -428,6 +428,91 @@ fn dynamic_simulation_writes_comparable_outputs_beside_the_quasi_static_ones() {
     assert!(!o.status.success() && stderr.contains("expected \"time\" or \"harmonic\""), "{stderr}");
 }
 
+/// The bracket job (at 3000 mm/min, 4 mm sampling, to keep the time runs short) with `dynamics`
+/// as its `[dynamics]` table, written into `dir`.
+fn bracket_job_with(dir: &Path, name: &str, dynamics: &str) -> PathBuf {
+    let program = root().join("samples/gcode/bracket-finish.nc");
+    let job = format!(
+        "title = \"bracket {name}\"\nmaterial = \"al7075-t6\"\n[tool]\npreset = \"r390-016\"\nlength_mm = 300\n[placement]\nz_mm = 20\n[path]\nsample_spacing_mm = 4.0\n[[operation]]\nprogram = {:?}\naxial_depth_mm = 10\nradial_depth_mm = 0.5\nspindle_rpm = 11000\nfeed_mm_min = 3000\n[dynamics]\n{dynamics}\n",
+        program.to_str().unwrap()
+    );
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, job).unwrap();
+    p
+}
+
+#[test]
+fn dynamics_table_selects_flexible_links_for_simulate_and_modes() {
+    let dir = scratch("dynamics-table");
+    let rigid = bracket_job_with(&dir, "rigid", "links = \"rigid\"");
+    let flexible = bracket_job_with(&dir, "flexible", "links = \"flexible\"\nlink_modes = 4");
+    let mut sums = Vec::new();
+    for job in [&rigid, &flexible] {
+        let out = dir.join(job.file_stem().unwrap());
+        let o = robomach(&["simulate", job.to_str().unwrap(), "--out", out.to_str().unwrap(), "--dynamic", "time"]);
+        let (stdout, stderr) = text(&o);
+        assert!(o.status.success(), "{stdout}\n{stderr}");
+        let stem = job.file_stem().unwrap().to_str().unwrap();
+        let quasi = csv(&out.join(format!("{stem}-deviation-points.csv")));
+        let dynamic = csv(&out.join(format!("{stem}-deviation-dynamic-points.csv")));
+        assert_eq!(quasi.len(), dynamic.len());
+        let (cut, dy) = (column(&quasi, "cutting"), column(&quasi, "dy base mean [mm]"));
+        let (mut sq, mut sd) = (0.0, 0.0);
+        for r in 1..quasi.len() {
+            if quasi[r][cut] == "TRUE" {
+                sq += quasi[r][dy].parse::<f64>().unwrap();
+                sd += dynamic[r][dy].parse::<f64>().unwrap();
+            }
+        }
+        sums.push((sq, sd));
+    }
+    let ((q_r, d_r), (q_f, d_f)) = (sums[0], sums[1]);
+    assert_eq!(q_r, q_f, "the quasi-static model does not depend on [dynamics]");
+    // Rigid links: the dynamic means follow the quasi-static ones (transients average out).
+    assert!((d_r / q_r - 1.0).abs() < 0.03, "rigid: {d_r} vs {q_r}");
+    // Flexible links are softer (the link compliance adds to the joints': 3 % at the data.md
+    // pose), so the mean deviation is slightly larger, not identical.
+    let ratio = d_f / d_r;
+    eprintln!("sum of mean dy [mm]: quasi-static {q_r}, rigid dynamic {d_r}, flexible dynamic {d_f} (ratio {ratio})");
+    assert!(ratio > 1.002 && ratio < 1.10, "flexible / rigid mean dy {ratio} ({d_f} vs {d_r})");
+    // `modes` with the job's [dynamics]: 6 arm modes (joint springs) below, link modes above.
+    let out = dir.join("modes");
+    let o = robomach(&["modes", "--job", flexible.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let rows = csv(&out.join("modes.csv"));
+    assert_eq!(rows.len(), 1 + 6 + 6 * (6 + 4), "66 coordinates");
+    let f = column(&rows, "frequency [Hz]");
+    let freqs: Vec<f64> = rows[1..].iter().map(|r| r[f].parse().unwrap()).collect();
+    let o = robomach(&[
+        "modes",
+        "--job",
+        flexible.to_str().unwrap(),
+        "--links",
+        "rigid",
+        "--out",
+        out.join("rigid").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let rows = csv(&out.join("rigid/modes.csv"));
+    assert_eq!(rows.len(), 7, "--links overrides the job");
+    let rigid_f: Vec<f64> = rows[1..].iter().map(|r| r[f].parse().unwrap()).collect();
+    for k in 0..6 {
+        assert!(
+            freqs[k] <= rigid_f[k] * (1.0 + 1e-9) && freqs[k] > 0.9 * rigid_f[k],
+            "arm mode {k}: {} vs {}",
+            freqs[k],
+            rigid_f[k]
+        );
+    }
+    eprintln!("flexible modes [Hz] {:?}, rigid {rigid_f:?}", &freqs[..8]);
+    assert!(freqs[6] > 2.0 * rigid_f[5], "link modes above the arm modes: {} vs {}", freqs[6], rigid_f[5]);
+    // A bad value is located in the job file.
+    let bad = bracket_job_with(&dir, "bad", "links = \"soft\"");
+    let o = robomach(&["simulate", bad.to_str().unwrap(), "--dynamic", "time"]);
+    let (_, stderr) = text(&o);
+    assert!(!o.status.success() && stderr.contains("bad.toml:17:9") && stderr.contains("dynamics.links"), "{stderr}");
+}
+
 #[test]
 fn modes_writes_the_frequency_table_and_files() {
     let out = scratch("modes");
@@ -453,7 +538,7 @@ fn modes_writes_the_frequency_table_and_files() {
     let o =
         robomach(&["modes", "--links", "flexible", "--drives", "computed-torque", "--out", out.join("flex").to_str().unwrap()]);
     assert!(o.status.success(), "{:?}", text(&o));
-    let o = robomach(&["modes", "--drives", "brakes", "--out", out.to_str().unwrap()]);
+    let o = robomach(&["modes", "--drives", "brake", "--out", out.to_str().unwrap()]);
     assert!(!o.status.success() && text(&o).1.contains("--drives"), "{:?}", text(&o));
 }
 

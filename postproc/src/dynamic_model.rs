@@ -14,6 +14,7 @@
 //! loop_damping_ratio = 1.0    # computed-torque error-dynamics damping ratio
 //! modal_cutoff_hz = 1000      # time simulation in the modes below (+ residual flexibility); inf: all
 //! steps_per_tooth = 40        # time steps (force step averages) per tooth period, dynamic runs
+//! rediscretize_mrad = 2       # time simulation: new model when a joint moved this far (1; flexible 2)
 //! ```
 
 use crate::diagnostics::locate;
@@ -23,7 +24,7 @@ use robomach::linearized_model::LinearizedModel;
 use robomach::multibody_assembly::{
     ComputedTorqueGains, DriveModel, FlexibleLinkAssembly, RigidLinkAssembly, flexible_links_from_estimates,
 };
-use robomach::process_dynamics::ModelAtPose;
+use robomach::process_dynamics::{ModelAtPose, ProcessSettings};
 use robomach::rigid_body_dynamics::RobotInertia;
 use robomach::robot::{Frame, Joints, Robot};
 use serde::Deserialize;
@@ -35,6 +36,10 @@ pub const BEAM_ELEMENTS: usize = 8;
 /// response lives far below the link modes above it, which respond quasi-statically (residual
 /// flexibility); measured against the full model in `robomach::process_dynamics` tests.
 pub const FLEXIBLE_MODAL_CUTOFF_HZ: f64 = 1000.0;
+/// Default re-discretization threshold of the time simulation with flexible links [rad] (their
+/// model costs a rebuild and an eigen-solution; the error against every point is measured in
+/// `robomach::process_dynamics` tests: 7e-4 of the mean, about that of rigid links at 2 mrad).
+pub const FLEXIBLE_REDISCRETIZE_RAD: f64 = 2e-3;
 
 /// `[dynamics]` as written (values carry their place in the file for the error messages).
 #[derive(Debug, Clone, Deserialize, Default)]
@@ -56,6 +61,8 @@ pub struct DynamicsSpec {
     pub modal_cutoff_hz: Option<Spanned<f64>>,
     /// Time steps per tooth period of the dynamic runs (default: the operation's samples_per_period).
     pub steps_per_tooth: Option<Spanned<i64>>,
+    /// Time simulation: re-discretize when a joint moved this far [mrad] (default 1; flexible 2).
+    pub rediscretize_mrad: Option<Spanned<f64>>,
 }
 
 /// The links of the model.
@@ -84,6 +91,8 @@ pub struct DynamicsSettings {
     pub modal_cutoff_hz: Option<f64>,
     /// Steps per tooth period of dynamic runs (`None`: the operation's force samples).
     pub steps_per_tooth: Option<usize>,
+    /// Re-discretization threshold of the time simulation [rad] (`None`: the default for the links).
+    pub rediscretize_joint_change: Option<f64>,
 }
 
 impl Default for DynamicsSettings {
@@ -94,6 +103,7 @@ impl Default for DynamicsSettings {
             drives: DriveModel::BrakesLocked,
             modal_cutoff_hz: None,
             steps_per_tooth: None,
+            rediscretize_joint_change: None,
         }
     }
 }
@@ -107,6 +117,18 @@ impl DynamicsSettings {
             (None, LinkModel::Flexible { .. }) => Some(FLEXIBLE_MODAL_CUTOFF_HZ),
             (None, LinkModel::Rigid) => None,
         }
+    }
+
+    /// The time simulation's settings: modal cut-off and re-discretization threshold (given, or
+    /// the defaults for the links), the rest [`ProcessSettings::default`].
+    pub fn process_settings(&self) -> ProcessSettings {
+        let d = ProcessSettings::default();
+        let thr = match (self.rediscretize_joint_change, self.links) {
+            (Some(t), _) => t,
+            (None, LinkModel::Flexible { .. }) => FLEXIBLE_REDISCRETIZE_RAD,
+            (None, LinkModel::Rigid) => d.rediscretize_joint_change,
+        };
+        ProcessSettings { modal_cutoff_hz: self.time_modal_cutoff_hz(), rediscretize_joint_change: thr, ..d }
     }
 }
 
@@ -216,7 +238,17 @@ pub fn dynamics_settings(spec: &DynamicsSpec) -> Result<DynamicsSettings, SpecEr
         }
         None => None,
     };
-    Ok(DynamicsSettings { links, drives, modal_cutoff_hz, steps_per_tooth })
+    let rediscretize_joint_change = match &spec.rediscretize_mrad {
+        Some(r) => {
+            let v = *r.get_ref();
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(at("rediscretize_mrad", r.span())(format!("expected a number >= 0 mrad, got {v}")));
+            }
+            Some(v * 1e-3)
+        }
+        None => None,
+    };
+    Ok(DynamicsSettings { links, drives, modal_cutoff_hz, steps_per_tooth, rediscretize_joint_change })
 }
 
 /// [`dynamics_settings`] with the error located in `text` (`file:line:col: message`).
@@ -317,21 +349,25 @@ mod tests {
         let s = dynamics_settings(&DynamicsSpec::default()).unwrap();
         assert_eq!(s, DynamicsSettings::default());
         assert_eq!(s.time_modal_cutoff_hz(), None);
+        assert_eq!(s.process_settings(), ProcessSettings::default());
         let f = dynamics_settings(&spec("links = \"flexible\"")).unwrap();
         assert_eq!(f.links, LinkModel::Flexible { modes: 4, damping_ratio: 0.02 });
         assert_eq!(f.time_modal_cutoff_hz(), Some(FLEXIBLE_MODAL_CUTOFF_HZ));
+        assert_eq!(f.process_settings().rediscretize_joint_change, FLEXIBLE_REDISCRETIZE_RAD);
     }
 
     #[test]
     fn every_key_is_read() {
         let s = dynamics_settings(&spec(
-            "links = \"flexible\"\nlink_modes = 6\nlink_damping_ratio = 0.03\ndrives = \"computed-torque\"\nbandwidth_hz = 25\nloop_damping_ratio = 0.8\nmodal_cutoff_hz = inf\nsteps_per_tooth = 48\n",
+            "links = \"flexible\"\nlink_modes = 6\nlink_damping_ratio = 0.03\ndrives = \"computed-torque\"\nbandwidth_hz = 25\nloop_damping_ratio = 0.8\nmodal_cutoff_hz = inf\nsteps_per_tooth = 48\nrediscretize_mrad = 0.5\n",
         ))
         .unwrap();
         assert_eq!(s.links, LinkModel::Flexible { modes: 6, damping_ratio: 0.03 });
         assert_eq!(s.drives, DriveModel::ComputedTorque(ComputedTorqueGains { bandwidth_hz: 25.0, damping_ratio: 0.8 }));
         assert_eq!(s.modal_cutoff_hz, Some(f64::INFINITY));
         assert_eq!(s.steps_per_tooth, Some(48));
+        assert_eq!(s.process_settings().rediscretize_joint_change, 0.5e-3);
+        assert_eq!(s.process_settings().modal_cutoff_hz, Some(f64::INFINITY));
         assert_eq!(dynamics_settings(&spec("drives = \"locked\"")).unwrap().drives, DriveModel::BrakesLocked);
     }
 
@@ -354,6 +390,7 @@ mod tests {
         check("modal_cutoff_hz = 0", "modal_cutoff_hz", 1, 19);
         check("modal_cutoff_hz = nan", "modal_cutoff_hz", 1, 19);
         check("steps_per_tooth = 2", "steps_per_tooth", 1, 19);
+        check("rediscretize_mrad = -1", "rediscretize_mrad", 1, 21);
         let m = check("bandwidth_hz = 30", "", 1, 16);
         assert!(m.contains("need drives = \"computed-torque\""), "{m}");
         let m = check("link_modes = 3", "", 1, 14);

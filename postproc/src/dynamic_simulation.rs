@@ -13,7 +13,7 @@ use crate::job::Job;
 use crate::results_output::{RunInfo, write_deviation_csv, write_deviation_workbook, write_summary_csv};
 use crate::simulate::{RunError, Simulation, build_toolpath};
 use robomach::deviation::{DeviationSummary, PointDeviation};
-use robomach::process_dynamics::{ProcessSettings, harmonic_process, simulate_process};
+use robomach::process_dynamics::{harmonic_process, simulate_process};
 use robomach::quasi_static::{DeviationModel, poses_along_path, summarize};
 use robomach::robot::Frame;
 use std::path::{Path, PathBuf};
@@ -86,7 +86,7 @@ pub fn simulate_dynamics(job: &Job, sim: &Simulation, mode: DynamicMode) -> Resu
         build_dynamic_model(&job.robot, &Frame::from(&job.cell.tcp), &job.dynamics).map_err(RunError)?;
     let t0 = Instant::now();
     let poses = poses_along_path(&model, &toolpath.points, &job.path);
-    let settings = ProcessSettings { modal_cutoff_hz: job.dynamics.time_modal_cutoff_hz(), ..ProcessSettings::default() };
+    let settings = job.dynamics.process_settings();
     let (points, process_seconds) = match mode {
         DynamicMode::Time => {
             let r = simulate_process(&model, &assembly, &toolpath.points, &poses, &toolpath.operations, quasi, &settings)
