@@ -226,6 +226,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         r.duration,
         r.discretizations
     );
+    if flexible {
+        // The same path with flexible links: modes <= 1 kHz + residual flexibility, re-computed
+        // after 2 mrad of joint motion (the job file's flexible default), one thread.
+        let est = robomach::fe::gp225_links::gp225_link_estimates();
+        let options = CraigBamptonOptions { max_modes: 4, ..Default::default() };
+        let fa = FlexibleLinkAssembly::new(
+            &robot,
+            &inertia,
+            flexible_links_from_estimates(&est, 8, &options, 0.02)?,
+            &tcp,
+            DriveModel::BrakesLocked,
+        )?;
+        let fs = ProcessSettings { modal_cutoff_hz: Some(1000.0), rediscretize_joint_change: 2e-3, ..settings };
+        let (rf, w_f, c_f) = timed(|| simulate_process(&dm, &fa, &pts, &poses, &ops, &quasi, &fs));
+        let rf = rf?;
+        let sf = robomach::quasi_static::summarize(&rf.points, 1e-3, Default::default());
+        let sr = robomach::quasi_static::summarize(&r.points, 1e-3, Default::default());
+        println!(
+            "path with pose updates, flexible links (modes <= 1 kHz, 2 mrad, {} discretizations): {w_f:.3} s wall, {c_f:.2} s CPU ({:.0}x real time by CPU); mean |mean deviation| {:.2} um vs rigid {:.2} um",
+            rf.discretizations,
+            rf.duration / c_f,
+            sf.base.mean_norm * 1e6,
+            sr.base.mean_norm * 1e6
+        );
+    }
     let (hres, w_h, c_h) = timed(|| harmonic_process(&dm, &locked, &pts, &poses, &ops, &quasi, &settings));
     let hres = hres?;
     println!(

@@ -28,6 +28,20 @@
 //! `K` only) exact. The test `pose_updates_follow_the_path` bounds it against re-discretizing
 //! at every point.
 //!
+//! **Flexible links** ([`ProcessSettings::modal_cutoff_hz`]): the model (66 and more coordinates)
+//! is integrated in its modes below the cut-off plus the residual flexibility of the others
+//! ([`ModalIntegrator`], mode-acceleration method), re-computed at every re-discretization. Its
+//! rebuild and eigen-solution cost about a millisecond, so the builder says it is not a
+//! per-point update ([`ModelAtPose::cheap_update`]); in between, the modes and the tool map stay
+//! those of the discretization pose and the residual is set at every point so that the static
+//! tool compliance is the exact one of the point's pose ([`ModelAtPose::static_tool_compliance`],
+//! closed form). The distal-interface coordinates of the links are absolute (base axes), so the
+//! state is carried to a new pose by keeping each link's deformation
+//! ([`ModelAtPose::carry_state`]). Test `modal_truncation_along_the_path_agrees_with_the_full_flexible_model`:
+//! modes <= 1 kHz vs the full model, both re-discretized at every point, 3e-5 (mean) and 2e-5
+//! (peak) relative; at 2 mrad (the flexible default of the job file, the benchmark's setting)
+//! 7e-4 and 1.2e-3, against the rigid-link model's own 4.5e-4 and 4e-4 at 2 mrad.
+//!
 //! Differences from the quasi-static record: the deviation is the linear `d = D u` at the tool tip
 //! (the quasi-static model uses the exact deformed pose `FK(q + dtheta)`; they differ in second
 //! order of the deflection), and the surface location error is the tip's wall-normal
