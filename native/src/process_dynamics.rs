@@ -201,14 +201,14 @@ impl std::error::Error for ProcessError {}
 /// The discretized model along the path: the full model or its modal truncation.
 #[derive(Debug, Clone)]
 enum Stepper {
-    Full(Integrator),
+    Full(Box<Integrator>),
     Modal(Box<ModalIntegrator>),
 }
 
 impl Stepper {
     fn new(lin: &LinearizedModel, h: f64, settings: &ProcessSettings) -> Result<Self, IntegrationError> {
         Ok(match settings.modal_cutoff_hz {
-            None => Stepper::Full(Integrator::new(lin, h, settings.scheme)?),
+            None => Stepper::Full(Box::new(Integrator::new(lin, h, settings.scheme)?)),
             Some(cut) => Stepper::Modal(Box::new(ModalIntegrator::new(lin, cut, h, settings.scheme)?)),
         })
     }

@@ -266,7 +266,7 @@ pub fn dynamics_settings_in(spec: &DynamicsSpec, text: &str) -> Result<DynamicsS
 #[derive(Debug, Clone)]
 pub enum DynamicModel {
     /// Rigid links.
-    Rigid(RigidLinkAssembly),
+    Rigid(Box<RigidLinkAssembly>),
     /// Craig-Bampton links.
     Flexible(Box<FlexibleLinkAssembly>),
 }
@@ -280,8 +280,26 @@ impl ModelAtPose for DynamicModel {
     }
     fn update(&self, q: &Joints, model: &mut LinearizedModel) {
         match self {
-            DynamicModel::Rigid(a) => ModelAtPose::update(a, q, model),
+            DynamicModel::Rigid(a) => ModelAtPose::update(a.as_ref(), q, model),
             DynamicModel::Flexible(a) => ModelAtPose::update(a.as_ref(), q, model),
+        }
+    }
+    fn cheap_update(&self) -> bool {
+        match self {
+            DynamicModel::Rigid(a) => a.as_ref().cheap_update(),
+            DynamicModel::Flexible(a) => a.as_ref().cheap_update(),
+        }
+    }
+    fn static_tool_compliance(&self, q: &Joints) -> Option<nalgebra::Matrix3<f64>> {
+        match self {
+            DynamicModel::Rigid(a) => ModelAtPose::static_tool_compliance(a.as_ref(), q),
+            DynamicModel::Flexible(a) => ModelAtPose::static_tool_compliance(a.as_ref(), q),
+        }
+    }
+    fn carry_state(&self, from: &Joints, to: &Joints, x: &mut nalgebra::DVector<f64>) {
+        match self {
+            DynamicModel::Rigid(a) => ModelAtPose::carry_state(a.as_ref(), from, to, x),
+            DynamicModel::Flexible(a) => ModelAtPose::carry_state(a.as_ref(), from, to, x),
         }
     }
 }
@@ -315,7 +333,9 @@ pub fn build_dynamic_model(
     let model = match settings.links {
         LinkModel::Rigid => {
             description.push("links: rigid".into());
-            DynamicModel::Rigid(RigidLinkAssembly::new(robot, &inertia, tcp, drives).map_err(|e| format!("dynamic model: {e}"))?)
+            DynamicModel::Rigid(Box::new(
+                RigidLinkAssembly::new(robot, &inertia, tcp, drives).map_err(|e| format!("dynamic model: {e}"))?,
+            ))
         }
         LinkModel::Flexible { modes, damping_ratio } => {
             let cb = CraigBamptonOptions { max_modes: modes, ..CraigBamptonOptions::default() };
@@ -410,6 +430,17 @@ mod tests {
         let (m, d) = build_dynamic_model(&robot, &tcp, &flex).unwrap();
         assert_eq!(m.model_at(&q).n_dof(), 6 + 6 * (6 + 2));
         assert!(d.iter().any(|l| l.contains("ESTIMATES")), "{d:?}");
+        // Every builder method reaches the flexible assembly (the time simulation relies on them).
+        assert!(!m.cheap_update() && rigid.cheap_update());
+        let c = m.static_tool_compliance(&q).unwrap();
+        let lin = m.model_at(&q);
+        let oracle = &lin.tool_map * lin.stiffness.clone().cholesky().unwrap().solve(&lin.tool_map.transpose());
+        assert!((0..9).all(|k| (c[(k / 3, k % 3)] - oracle[(k / 3, k % 3)]).abs() < 1e-8 * c.amax()));
+        assert!(rigid.static_tool_compliance(&q).is_none());
+        let x0 = nalgebra::DVector::from_element(lin.n_dof(), 1e-4);
+        let mut x = x0.clone();
+        m.carry_state(&q, &Joints::zeros(), &mut x);
+        assert!((&x - &x0).amax() > 1e-9, "flexible coordinates are re-expressed");
         let mut other = robot.clone();
         other.name = "other".into();
         assert!(build_dynamic_model(&other, &tcp, &flex).unwrap_err().contains("GP225"));
