@@ -28,6 +28,20 @@
 //! `K` only) exact. The test `pose_updates_follow_the_path` bounds it against re-discretizing
 //! at every point.
 //!
+//! **Flexible links** ([`ProcessSettings::modal_cutoff_hz`]): the model (66 and more coordinates)
+//! is integrated in its modes below the cut-off plus the residual flexibility of the others
+//! ([`ModalIntegrator`], mode-acceleration method), re-computed at every re-discretization. Its
+//! rebuild and eigen-solution cost about a millisecond, so the builder says it is not a
+//! per-point update ([`ModelAtPose::cheap_update`]); in between, the modes and the tool map stay
+//! those of the discretization pose and the residual is set at every point so that the static
+//! tool compliance is the exact one of the point's pose ([`ModelAtPose::static_tool_compliance`],
+//! closed form). The distal-interface coordinates of the links are absolute (base axes), so the
+//! state is carried to a new pose by keeping each link's deformation
+//! ([`ModelAtPose::carry_state`]). Test `modal_truncation_along_the_path_agrees_with_the_full_flexible_model`:
+//! modes <= 1 kHz vs the full model, both re-discretized at every point, 3e-5 (mean) and 2e-5
+//! (peak) relative; at 2 mrad (the flexible default of the job file, the benchmark's setting)
+//! 7e-4 and 1.2e-3, against the rigid-link model's own 4.5e-4 and 4e-4 at 2 mrad.
+//!
 //! Differences from the quasi-static record: the deviation is the linear `d = D u` at the tool tip
 //! (the quasi-static model uses the exact deformed pose `FK(q + dtheta)`; they differ in second
 //! order of the deflection), and the surface location error is the tip's wall-normal
@@ -40,7 +54,7 @@ use crate::linearized_model::LinearizedModel;
 use crate::multibody_assembly::RigidLinkAssembly;
 use crate::quasi_static::{DeviationModel, OperationForces, PathPose};
 use crate::robot::Joints;
-use crate::time_integration::{IntegrationError, Integrator, Scheme};
+use crate::time_integration::{IntegrationError, Integrator, ModalIntegrator, Scheme};
 use crate::toolpath::{ClPoint, MotionKind};
 use nalgebra::{DVector, Vector3};
 use rayon::prelude::*;
@@ -54,6 +68,21 @@ pub trait ModelAtPose: Sync {
     fn model_at(&self, q: &Joints) -> LinearizedModel;
     /// Rewrite `model` (from [`ModelAtPose::model_at`]) for `q`, without allocating.
     fn update(&self, q: &Joints, model: &mut LinearizedModel);
+    /// Whether [`ModelAtPose::update`] is cheap enough for every toolpath point (otherwise the
+    /// model is rebuilt only at re-discretizations). Default: true.
+    fn cheap_update(&self) -> bool {
+        true
+    }
+    /// The exact static tool compliance `D K^-1 D^T` [m/N] at `q`, if the builder has a fast
+    /// closed form (used to keep the modal time simulation's static response exact at every
+    /// point). Default: none.
+    fn static_tool_compliance(&self, _q: &Joints) -> Option<nalgebra::Matrix3<f64>> {
+        None
+    }
+    /// Re-express a state vector (displacements or velocities) of the model at `from` in the
+    /// coordinates of the model at `to`, keeping its physical meaning. Default: the identity
+    /// (coordinates that do not depend on the pose, e.g. joint deflections).
+    fn carry_state(&self, _from: &Joints, _to: &Joints, _x: &mut DVector<f64>) {}
 }
 
 impl ModelAtPose for RigidLinkAssembly {
@@ -69,9 +98,19 @@ impl ModelAtPose for crate::multibody_assembly::FlexibleLinkAssembly {
     fn model_at(&self, q: &Joints) -> LinearizedModel {
         crate::multibody_assembly::FlexibleLinkAssembly::model_at(self, q)
     }
-    /// Rebuilds the model (the flexible assembly has no in-place update; called once per point).
+    /// Rebuilds the model (the flexible assembly has no in-place update).
     fn update(&self, q: &Joints, model: &mut LinearizedModel) {
         *model = crate::multibody_assembly::FlexibleLinkAssembly::model_at(self, q);
+    }
+    /// The rebuild costs about as much as a modal re-discretization: only at re-discretizations.
+    fn cheap_update(&self) -> bool {
+        false
+    }
+    fn static_tool_compliance(&self, q: &Joints) -> Option<nalgebra::Matrix3<f64>> {
+        Some(crate::multibody_assembly::FlexibleLinkAssembly::static_tool_compliance(self, q))
+    }
+    fn carry_state(&self, from: &Joints, to: &Joints, x: &mut DVector<f64>) {
+        crate::multibody_assembly::FlexibleLinkAssembly::carry_state(self, from, to, x)
     }
 }
 
@@ -88,6 +127,12 @@ pub struct ProcessSettings {
     pub harmonics: Option<usize>,
     /// Record the tool deviation every this many steps into the history (0 = no history).
     pub record_every: usize,
+    /// Time simulation in the modes below this frequency [Hz] plus the residual flexibility of
+    /// the others ([`ModalIntegrator`], re-computed at every re-discretization); `None`: the full
+    /// model. For flexible-link models (hundreds of link-mode states far above the tooth-passing
+    /// excitation's response band) this is the fast path; see the module doc.
+    #[serde(default)]
+    pub modal_cutoff_hz: Option<f64>,
 }
 
 impl Default for ProcessSettings {
@@ -98,6 +143,7 @@ impl Default for ProcessSettings {
             rapid_speed: 0.5,
             harmonics: None,
             record_every: 0,
+            modal_cutoff_hz: None,
         }
     }
 }
@@ -151,6 +197,78 @@ impl std::fmt::Display for ProcessError {
 }
 
 impl std::error::Error for ProcessError {}
+
+/// The discretized model along the path: the full model or its modal truncation.
+#[derive(Debug, Clone)]
+enum Stepper {
+    Full(Box<Integrator>),
+    Modal(Box<ModalIntegrator>),
+}
+
+impl Stepper {
+    fn new(lin: &LinearizedModel, h: f64, settings: &ProcessSettings) -> Result<Self, IntegrationError> {
+        Ok(match settings.modal_cutoff_hz {
+            None => Stepper::Full(Box::new(Integrator::new(lin, h, settings.scheme)?)),
+            Some(cut) => Stepper::Modal(Box::new(ModalIntegrator::new(lin, cut, h, settings.scheme)?)),
+        })
+    }
+    /// Re-discretize at `lin` (step `h`, pose `to`), carrying the physical state over from the
+    /// coordinates of pose `from` (`u`, `v`: scratch).
+    fn rediscretize(
+        &mut self,
+        lin: &LinearizedModel,
+        h: f64,
+        settings: &ProcessSettings,
+        (builder, from, to): (&impl ModelAtPose, &Joints, &Joints),
+        u: &mut DVector<f64>,
+        v: &mut DVector<f64>,
+    ) -> Result<(), IntegrationError> {
+        self.state(u, v);
+        builder.carry_state(from, to, u);
+        builder.carry_state(from, to, v);
+        *self = Stepper::new(lin, h, settings)?;
+        self.set_state(u, v);
+        Ok(())
+    }
+    #[inline]
+    fn step(&mut self, f: &Vector3<f64>) {
+        match self {
+            Stepper::Full(i) => i.step(f),
+            Stepper::Modal(i) => i.step(f),
+        }
+    }
+    #[inline]
+    fn tool_deviation(&self, f: &Vector3<f64>) -> Vector3<f64> {
+        match self {
+            Stepper::Full(i) => i.tool_deviation(),
+            Stepper::Modal(i) => i.tool_deviation(f),
+        }
+    }
+    fn set_tool_map(&mut self, d: &nalgebra::DMatrix<f64>) {
+        match self {
+            Stepper::Full(i) => i.set_tool_map(d),
+            Stepper::Modal(i) => i.set_tool_map(d),
+        }
+    }
+    /// Modal: make the static response exact at the current pose (no-op for the full model).
+    fn set_static_compliance(&mut self, c: &nalgebra::Matrix3<f64>) {
+        if let Stepper::Modal(i) = self {
+            i.set_static_compliance(c);
+        }
+    }
+    fn state(&mut self, u: &mut DVector<f64>, v: &mut DVector<f64>) {
+        match self {
+            Stepper::Full(i) => i.state(u, v),
+            Stepper::Modal(i) => i.state(u, v),
+        }
+    }
+    fn set_state(&mut self, u: &DVector<f64>, v: &DVector<f64>) {
+        match self {
+            Stepper::Full(i) => i.set_state(u, v),
+            Stepper::Modal(i) => i.set_state(u, v),
+        }
+    }
+}
 
 /// Tooth period [s] of an operation: the history's period angle over the spindle speed.
 pub fn tooth_period(op: &OperationForces) -> f64 {
@@ -250,8 +368,7 @@ pub fn simulate_process(
     let op_of = |i: usize| operations.get(points[i].operation).and_then(|o| o.as_ref());
     let step_of = |i: usize| op_of(i).map(|op| (tooth_period(op) / op.history.len().max(1) as f64, op.history.len().max(1)));
     let (mut h, mut samples) = (0..points.len()).find_map(step_of).unwrap_or((1e-4, 1));
-    let mut integ =
-        Integrator::new(&lin, h, settings.scheme).map_err(|error| ProcessError::Integration { point: first, error })?;
+    let mut integ = Stepper::new(&lin, h, settings).map_err(|error| ProcessError::Integration { point: first, error })?;
     let mut discretized_at = poses[first].q;
     let mut discretizations = 1usize;
     let (mut u, mut v) = (DVector::zeros(n), DVector::zeros(n));
@@ -265,25 +382,27 @@ pub fn simulate_process(
             if (hi - h).abs() > 1e-12 * h {
                 h = hi;
                 samples = ni;
-                integ.state(&mut u, &mut v);
-                integ =
-                    Integrator::new(&lin, h, settings.scheme).map_err(|error| ProcessError::Integration { point: i, error })?;
-                integ.set_state(&u, &v);
+                integ
+                    .rediscretize(&lin, h, settings, (builder, &discretized_at, &discretized_at), &mut u, &mut v)
+                    .map_err(|error| ProcessError::Integration { point: i, error })?;
                 discretizations += 1;
             }
         }
         let reachable = pose.status.has_deviation();
         if reachable {
-            builder.update(&pose.q, &mut lin);
             if (pose.q - discretized_at).amax() > settings.rediscretize_joint_change {
-                integ.state(&mut u, &mut v);
-                integ =
-                    Integrator::new(&lin, h, settings.scheme).map_err(|error| ProcessError::Integration { point: i, error })?;
-                integ.set_state(&u, &v);
+                builder.update(&pose.q, &mut lin);
+                integ
+                    .rediscretize(&lin, h, settings, (builder, &discretized_at, &pose.q), &mut u, &mut v)
+                    .map_err(|error| ProcessError::Integration { point: i, error })?;
                 discretized_at = pose.q;
                 discretizations += 1;
-            } else {
+            } else if builder.cheap_update() {
+                builder.update(&pose.q, &mut lin);
                 integ.set_tool_map(&lin.tool_map);
+            }
+            if let Some(c) = builder.static_tool_compliance(&pose.q) {
+                integ.set_static_compliance(&c);
             }
         }
         let cutting = reachable && base_forces(model, p, operations, &mut forces);
@@ -302,7 +421,7 @@ pub fn simulate_process(
             integ.step(f);
             step += 1;
             time += h;
-            let d = integ.tool_deviation();
+            let d = integ.tool_deviation(f);
             w.add(&d);
             wp.add(&(part_rt * d));
             if let Some(wn) = wall {
@@ -636,6 +755,60 @@ mod tests {
             let m = a.deviation_base.mean.norm();
             assert!((a.deviation_base.mean - b.deviation_base.mean).norm() < 5e-3 * m);
         }
+    }
+
+    #[test]
+    fn modal_truncation_along_the_path_agrees_with_the_full_flexible_model() {
+        // Flexible links (GP225 estimates, 6 Timoshenko beams and 4 Craig-Bampton modes per link,
+        // 66 DOF) on 12 mm of path with pose updates, after an 8 s first segment (the cut-entry
+        // transient decays, as in `pose_updates_follow_the_path`). Oracle: the full model
+        // re-discretized at every point.
+        use crate::craig_bampton::CraigBamptonOptions;
+        use crate::multibody_assembly::{FlexibleLinkAssembly, flexible_links_from_estimates};
+        let mut s = setup(13, 1e-3, DriveModel::BrakesLocked);
+        s.points[1].feed = 1e-3 / 8.0;
+        let robot = Robot::gp225();
+        let options = CraigBamptonOptions { max_modes: 4, ..Default::default() };
+        let links = flexible_links_from_estimates(&crate::fe::gp225_links::gp225_link_estimates(), 6, &options, 0.02).unwrap();
+        let inertia = RobotInertia::gp225(&robot);
+        let flex =
+            FlexibleLinkAssembly::new(&robot, &inertia, links, &Frame::from(&cell().tcp), DriveModel::BrakesLocked).unwrap();
+        let run = |cut: Option<f64>, thr: f64| {
+            let settings = ProcessSettings { modal_cutoff_hz: cut, rediscretize_joint_change: thr, ..Default::default() };
+            simulate_process(&s.model, &flex, &s.points, &s.poses, &s.ops, &s.quasi, &settings).unwrap()
+        };
+        let reference = run(None, 0.0);
+        let worst = |r: &ProcessResult| {
+            let (mut mean, mut peak) = (0.0f64, 0.0f64);
+            for (a, b) in reference.points.iter().zip(&r.points).skip(1) {
+                mean = mean.max((a.deviation_base.mean - b.deviation_base.mean).norm() / a.deviation_base.mean.norm());
+                peak = peak.max((a.peak_norm - b.peak_norm).abs() / a.peak_norm);
+            }
+            (mean, peak)
+        };
+        // The truncation alone (same pose updates): modes <= 1 kHz + residual flexibility.
+        let modal = run(Some(1000.0), 0.0);
+        assert_eq!(modal.discretizations, 13, "one per point");
+        let (mean, peak) = worst(&modal);
+        eprintln!("modal (<= 1 kHz) vs full, every point: mean {mean:.2e}, peak {peak:.2e} relative");
+        assert!(mean < 2e-4 && peak < 2e-4, "measured 2.9e-5, 1.8e-5: {mean:e}, {peak:e}");
+        // The benchmark's settings: re-discretized after 2 mrad (frozen modes and tool map in
+        // between, the static response kept exact at every point); the rigid-link model's own
+        // error at 2 mrad on this path is 4.5e-4 (mean) and 4.0e-4 (peak).
+        let coarse = run(Some(1000.0), 2e-3);
+        assert!(coarse.discretizations < 9, "{}", coarse.discretizations);
+        let (mean, peak) = worst(&coarse);
+        eprintln!(
+            "modal, 2 mrad ({} discretizations) vs full, every point: mean {mean:.2e}, peak {peak:.2e}",
+            coarse.discretizations
+        );
+        assert!(mean < 1.5e-3 && peak < 2.5e-3, "measured 7.2e-4, 1.2e-3: {mean:e}, {peak:e}");
+        // Flexible links are softer than the rigid-link model with the same joints: larger means.
+        let rigid = simulate_process(&s.model, &s.assembly, &s.points, &s.poses, &s.ops, &s.quasi, &Default::default()).unwrap();
+        let last = s.points.len() - 1;
+        let (mf, mr) = (reference.points[last].deviation_base.mean.norm(), rigid.points[last].deviation_base.mean.norm());
+        eprintln!("last point mean deviation: flexible {mf:e} m, rigid {mr:e} m");
+        assert!(mf > mr && mf < 1.1 * mr, "flexible {mf:e} vs rigid {mr:e}");
     }
 
     #[test]
