@@ -6,13 +6,14 @@
 //! the face centroids) and reduces it; the same box from robomach's own mesher
 //! ([`LinkModel::box_tube`], same divisions, so the same nodes and elements in another numbering)
 //! must give the same superelement: mass, interface positions, fixed-interface frequencies and the
-//! interface stiffness to 1e-8 relative. Needs `python3` with `gmsh`; without it the test is
+//! interface stiffness to 1e-8 relative. The other way round, robomach's MSH writer
+//! ([`write_msh41`]) must give a file Gmsh opens with the same nodes, elements, bounds and groups. Needs `python3` with `gmsh`; without it the test is
 //! skipped, unless `ROBOMACH_REQUIRE_PEERS=1` (set by `.ci/run`).
 #![allow(clippy::unwrap_used)]
 
 use robomach::craig_bampton::{CraigBamptonOptions, LinkModel, MeshInterface, craig_bampton};
 use robomach::fe::Material;
-use robomach::fe::gmsh::parse_msh41;
+use robomach::fe::gmsh::{parse_msh41, write_msh41};
 use robomach::fe::mesh::BoxBeamSpec;
 use std::path::PathBuf;
 use std::process::Command;
@@ -65,6 +66,29 @@ fn gmsh_meshed_link_reduces_like_the_same_built_in_mesh() {
     for (fa, fb) in sa.modal_frequencies_hz.iter().zip(&sb.modal_frequencies_hz) {
         assert!((fa / fb - 1.0).abs() < 1e-8, "frequency {fa} vs {fb} Hz");
     }
+    // The other way: robomach's writer, read by Gmsh itself (node and hexahedron counts, bounds).
+    let groups: Vec<(&str, &[usize])> = ours.interfaces.iter().map(|i| (i.name.as_str(), i.nodes.as_slice())).collect();
+    let written = write_msh41(&ours.mesh, &groups, 1e3).unwrap();
+    let dir = std::env::temp_dir().join(format!("robomach-gmsh-w-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let wpath = dir.join("ours.msh");
+    std::fs::write(&wpath, written).unwrap();
+    let probe = "import sys, gmsh\ngmsh.initialize()\ngmsh.option.setNumber('General.Terminal', 0)\ngmsh.open(sys.argv[1])\n\
+                 t = gmsh.model.mesh.getNodes()[0]\n_, e, _ = gmsh.model.mesh.getElements(3)\nprint(len(t), sum(len(x) for x in e), *gmsh.model.getBoundingBox(-1, -1))\n\
+                 print(' '.join(gmsh.model.getPhysicalName(d, g) for d, g in gmsh.model.getPhysicalGroups()))\ngmsh.finalize()\n";
+    let out = Command::new(&python).args(["-c", probe]).arg(&wpath).output().unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(out.status.success(), "Gmsh cannot open robomach's MSH: {}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let mut lines = text.lines();
+    let v: Vec<f64> = lines.next().unwrap().split_whitespace().map(|t| t.parse().unwrap()).collect();
+    assert_eq!(v[0] as usize, ours.mesh.nodes.len());
+    assert_eq!(v[1] as usize, nx * ny * nz);
+    for (k, want) in [0.0, -w / 2.0, -h / 2.0, l, w / 2.0, h / 2.0].iter().enumerate() {
+        assert!((v[2 + k] - want * 1e3).abs() < 1e-6, "bounding box {v:?}");
+    }
+    let names = lines.next().unwrap_or_default();
+    assert!(names.contains('A') && names.contains('B') && names.contains("body"), "{names}");
     let nb = sa.n_boundary();
     let ka = sa.stiffness_matrix.view((0, 0), (nb, nb));
     let kb = sb.stiffness_matrix.view((0, 0), (nb, nb));

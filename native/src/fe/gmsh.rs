@@ -82,6 +82,89 @@ impl GmshMesh {
     }
 }
 
+/// Writes a solid FE model as Gmsh MSH 4.1 ASCII (for inspection in Gmsh, or to hand a mesh to
+/// [`parse_msh41`]): one volume entity with the tetrahedra and hexahedra (physical volume
+/// "body"), and each named node group as a point entity with one point element per node (its
+/// physical group, dimension 0). Coordinates are written in metres times `scale` (1e3 for mm).
+/// Beam elements cannot be written (an error).
+pub fn write_msh41(model: &FeModel, groups: &[(&str, &[usize])], scale: f64) -> Result<String, String> {
+    use std::fmt::Write as _;
+    let n = model.nodes.len();
+    let (mut tets, mut hexes) = (Vec::new(), Vec::new());
+    for el in &model.elements {
+        match el {
+            Element::Tet4 { nodes, .. } => tets.push(*nodes),
+            Element::Hex8 { nodes, .. } => hexes.push(*nodes),
+            Element::Beam { .. } => return Err("MSH export: beam elements cannot be written (solid elements only)".into()),
+        }
+    }
+    for (name, nodes) in groups {
+        if name.is_empty() || name.contains('"') {
+            return Err(format!("MSH export: group name '{name}' must be non-empty and without quotes"));
+        }
+        if let Some(&bad) = nodes.iter().find(|&&i| i >= n) {
+            return Err(format!("MSH export: group '{name}' names node {bad}, the model has {n}"));
+        }
+    }
+    let xyz = |i: usize| model.nodes[i].map(|v| v * scale);
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for i in 0..n {
+        let p = xyz(i);
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let ng = groups.len();
+    let mut s = String::from("$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$PhysicalNames\n");
+    let _ = writeln!(s, "{}", ng + 1);
+    for (k, (name, _)) in groups.iter().enumerate() {
+        let _ = writeln!(s, "0 {} \"{name}\"", k + 1);
+    }
+    let _ = writeln!(s, "3 {} \"body\"\n$EndPhysicalNames\n$Entities\n{ng} 0 0 1", ng + 1);
+    for (k, (_, nodes)) in groups.iter().enumerate() {
+        let p = nodes.first().map_or([0.0; 3], |&i| xyz(i));
+        let _ = writeln!(s, "{} {:e} {:e} {:e} 1 {}", k + 1, p[0], p[1], p[2], k + 1);
+    }
+    let _ = writeln!(s, "1 {:e} {:e} {:e} {:e} {:e} {:e} 1 {} 0\n$EndEntities", lo[0], lo[1], lo[2], hi[0], hi[1], hi[2], ng + 1);
+    let _ = writeln!(s, "$Nodes\n1 {n} 1 {n}\n3 1 0 {n}");
+    for i in 1..=n {
+        let _ = writeln!(s, "{i}");
+    }
+    for i in 0..n {
+        let p = xyz(i);
+        let _ = writeln!(s, "{:e} {:e} {:e}", p[0], p[1], p[2]);
+    }
+    let blocks = ng + usize::from(!tets.is_empty()) + usize::from(!hexes.is_empty());
+    let total = groups.iter().map(|(_, g)| g.len()).sum::<usize>() + tets.len() + hexes.len();
+    let _ = writeln!(s, "$EndNodes\n$Elements\n{blocks} {total} 1 {total}");
+    let mut tag = 0usize;
+    for (k, (_, nodes)) in groups.iter().enumerate() {
+        let _ = writeln!(s, "0 {} 15 {}", k + 1, nodes.len());
+        for &i in nodes.iter() {
+            tag += 1;
+            let _ = writeln!(s, "{tag} {}", i + 1);
+        }
+    }
+    for (ty, list) in [(4, tets.iter().map(|t| t.to_vec()).collect::<Vec<_>>()), (5, hexes.iter().map(|h| h.to_vec()).collect())]
+    {
+        if list.is_empty() {
+            continue;
+        }
+        let _ = writeln!(s, "3 1 {ty} {}", list.len());
+        for e in list {
+            tag += 1;
+            let _ = write!(s, "{tag}");
+            for i in e {
+                let _ = write!(s, " {}", i + 1);
+            }
+            s.push('\n');
+        }
+    }
+    s.push_str("$EndElements\n");
+    Ok(s)
+}
+
 struct Reader<'a> {
     lines: Vec<&'a str>,
     pos: usize,
@@ -413,6 +496,32 @@ $EndElements
         assert_eq!(m.group_nodes("body").map(|n| n.len()), Some(8));
         let fe = m.to_fe_model(crate::fe::Material::STEEL, 0.1);
         assert!((fe.total_mass().expect("mass") - 7850.0 * 1e-3).abs() < 1e-9);
+    }
+
+    #[test]
+    fn written_meshes_read_back() {
+        let m = parse_msh41(CUBE).expect("parse");
+        let fe = m.to_fe_model(crate::fe::Material::STEEL, 1.0);
+        let fixed = m.group_nodes("fixed").expect("group").to_vec();
+        let text = write_msh41(&fe, &[("fixed", &fixed)], 1e3).expect("write");
+        let back = parse_msh41(&text).expect("re-read");
+        assert_eq!(back.hexahedra, m.hexahedra);
+        assert_eq!(back.group_nodes("fixed"), Some(&fixed[..]));
+        assert_eq!(back.group_nodes("body").map(|n| n.len()), Some(8));
+        for (a, b) in back.nodes.iter().zip(&m.nodes) {
+            for k in 0..3 {
+                assert!((a[k] - 1e3 * b[k]).abs() < 1e-9);
+            }
+        }
+        let mut beam = fe.clone();
+        beam.elements.push(crate::fe::Element::Beam {
+            nodes: [0, 1],
+            section: crate::fe::beam::Section::SolidRect { b: 0.1, h: 0.1 },
+            material: crate::fe::Material::STEEL,
+            orientation: [0.0, 1.0, 0.0],
+        });
+        assert!(write_msh41(&beam, &[], 1.0).is_err());
+        assert!(write_msh41(&fe, &[("x", &[99])], 1.0).is_err());
     }
 
     #[test]
