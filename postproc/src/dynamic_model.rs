@@ -15,12 +15,29 @@
 //! modal_cutoff_hz = 1000      # time simulation in the modes below (+ residual flexibility); inf: all
 //! steps_per_tooth = 40        # time steps (force step averages) per tooth period, dynamic runs
 //! rediscretize_mrad = 2       # time simulation: new model when a joint moved this far (1; flexible 2)
+//!
+//! [[dynamics.link]]           # your own link: replaces the link moved by `joint` (flexible)
+//! joint = 4
+//! mesh = "forearm.msh"        # Gmsh MSH 4.1 in the robot base frame at the zero pose ...
+//! units = "mm"                # ... in mm (default) or m
+//! material = "steel"          # steel, cast-iron, aluminium or "E_GPa,poisson,density_kg_m3"
+//! interfaces = ["A", "B"]     # physical groups at the proximal and distal joint axes
+//! modes = 6                   # fixed-interface modes (default link_modes, 4)
+//! damping_ratio = 0.02        # their modal damping (default link_damping_ratio, 0.02)
+//! # or: superelement = "forearm.superelement.json" (from `robomach reduce-link`)
 //! ```
+//!
+//! Links named in `[[dynamics.link]]` are always flexible; `links` says what the others are.
 
 use crate::diagnostics::locate;
+use crate::link_meshes::{
+    LinkMeshSettings, flexible_link, load_superelement, mesh_unit_scale, reduce_mesh_file, structural_material,
+};
 use robomach::craig_bampton::CraigBamptonOptions;
+use robomach::craig_bampton::MeshInterface;
 use robomach::fe::gp225_links::gp225_link_estimates;
 use robomach::linearized_model::LinearizedModel;
+use robomach::multibody_assembly::LinkBody;
 use robomach::multibody_assembly::{
     ComputedTorqueGains, DriveModel, FlexibleLinkAssembly, RigidLinkAssembly, flexible_links_from_estimates,
 };
@@ -28,6 +45,7 @@ use robomach::process_dynamics::{ModelAtPose, ProcessSettings};
 use robomach::rigid_body_dynamics::RobotInertia;
 use robomach::robot::{Frame, Joints, Robot};
 use serde::Deserialize;
+use std::path::{Path, PathBuf};
 use toml::Spanned;
 
 /// Beam elements per flexible link of the GP225 estimates.
@@ -63,6 +81,59 @@ pub struct DynamicsSpec {
     pub steps_per_tooth: Option<Spanned<i64>>,
     /// Time simulation: re-discretize when a joint moved this far [mrad] (default 1; flexible 2).
     pub rediscretize_mrad: Option<Spanned<f64>>,
+    /// `[[dynamics.link]]`: the user's own links.
+    pub link: Option<Vec<UserLinkSpec>>,
+}
+
+/// `[[dynamics.link]]` as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UserLinkSpec {
+    /// The joint that moves the link (1..6).
+    pub joint: Spanned<i64>,
+    /// Gmsh MSH 4.1 mesh file (relative to the job file).
+    pub mesh: Option<Spanned<String>>,
+    /// Saved superelement (JSON from `robomach reduce-link`), instead of a mesh.
+    pub superelement: Option<Spanned<String>>,
+    /// Mesh length unit, "mm" (default) or "m".
+    pub units: Option<Spanned<String>>,
+    /// Structural material (default "steel").
+    pub material: Option<Spanned<String>>,
+    /// Physical groups of the proximal and distal interfaces (default ["A", "B"]).
+    pub interfaces: Option<Spanned<Vec<String>>>,
+    /// Interface node positions in mesh units (default: the groups' centroids).
+    pub positions: Option<Spanned<Vec<[f64; 3]>>>,
+    /// Fixed-interface modes (default link_modes, else 4).
+    pub modes: Option<Spanned<i64>>,
+    /// Keep modes up to this frequency [Hz] (default: no limit).
+    pub f_max_hz: Option<Spanned<f64>>,
+    /// Modal damping ratio (default link_damping_ratio, else 0.02).
+    pub damping_ratio: Option<Spanned<f64>>,
+}
+
+/// Where a user link comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum UserLinkSource {
+    /// A mesh to reduce.
+    Mesh {
+        /// The mesh file.
+        path: PathBuf,
+        /// Material, units, interfaces and modes.
+        settings: LinkMeshSettings,
+    },
+    /// A saved superelement.
+    Superelement(PathBuf),
+}
+
+/// A validated `[[dynamics.link]]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UserLink {
+    /// The joint that moves the link (1..6).
+    pub joint: usize,
+    /// Mesh or superelement.
+    pub source: UserLinkSource,
+    /// Modal damping ratio of its modes (Eq. 8).
+    pub damping_ratio: f64,
 }
 
 /// The links of the model.
@@ -80,7 +151,7 @@ pub enum LinkModel {
 }
 
 /// Validated `[dynamics]` settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct DynamicsSettings {
     /// Links.
     pub links: LinkModel,
@@ -93,6 +164,8 @@ pub struct DynamicsSettings {
     pub steps_per_tooth: Option<usize>,
     /// Re-discretization threshold of the time simulation [rad] (`None`: the default for the links).
     pub rediscretize_joint_change: Option<f64>,
+    /// The user's own links (`[[dynamics.link]]`), each flexible.
+    pub user_links: Vec<UserLink>,
 }
 
 impl Default for DynamicsSettings {
@@ -104,6 +177,7 @@ impl Default for DynamicsSettings {
             modal_cutoff_hz: None,
             steps_per_tooth: None,
             rediscretize_joint_change: None,
+            user_links: Vec::new(),
         }
     }
 }
@@ -112,21 +186,26 @@ impl DynamicsSettings {
     /// The modal cut-off the time simulation uses: the given one; else 1 kHz with flexible links
     /// and the full model with rigid ones.
     pub fn time_modal_cutoff_hz(&self) -> Option<f64> {
-        match (self.modal_cutoff_hz, self.links) {
+        match (self.modal_cutoff_hz, self.has_flexible_links()) {
             (Some(c), _) => Some(c),
-            (None, LinkModel::Flexible { .. }) => Some(FLEXIBLE_MODAL_CUTOFF_HZ),
-            (None, LinkModel::Rigid) => None,
+            (None, true) => Some(FLEXIBLE_MODAL_CUTOFF_HZ),
+            (None, false) => None,
         }
+    }
+
+    /// Whether any link is flexible (the estimates, or a user link).
+    pub fn has_flexible_links(&self) -> bool {
+        matches!(self.links, LinkModel::Flexible { .. }) || !self.user_links.is_empty()
     }
 
     /// The time simulation's settings: modal cut-off and re-discretization threshold (given, or
     /// the defaults for the links), the rest [`ProcessSettings::default`].
     pub fn process_settings(&self) -> ProcessSettings {
         let d = ProcessSettings::default();
-        let thr = match (self.rediscretize_joint_change, self.links) {
+        let thr = match (self.rediscretize_joint_change, self.has_flexible_links()) {
             (Some(t), _) => t,
-            (None, LinkModel::Flexible { .. }) => FLEXIBLE_REDISCRETIZE_RAD,
-            (None, LinkModel::Rigid) => d.rediscretize_joint_change,
+            (None, true) => FLEXIBLE_REDISCRETIZE_RAD,
+            (None, false) => d.rediscretize_joint_change,
         };
         ProcessSettings { modal_cutoff_hz: self.time_modal_cutoff_hz(), rediscretize_joint_change: thr, ..d }
     }
@@ -169,8 +248,9 @@ pub fn parse_drives(s: &str, bandwidth_hz: f64, damping_ratio: f64) -> Result<Dr
 /// A `[dynamics]` error: message and, where known, the byte range of the value in the file.
 pub type SpecError = (String, Option<std::ops::Range<usize>>);
 
-/// Validate `[dynamics]` (errors name the key and carry the value's place).
-pub fn dynamics_settings(spec: &DynamicsSpec) -> Result<DynamicsSettings, SpecError> {
+/// Validate `[dynamics]` (errors name the key and carry the value's place); relative link files
+/// are resolved against `base_dir` (the job file's folder).
+pub fn dynamics_settings(spec: &DynamicsSpec, base_dir: &Path) -> Result<DynamicsSettings, SpecError> {
     let at =
         |key: &'static str, span: std::ops::Range<usize>| move |e: String| (format!("dynamics.{key}: {e}"), Some(span.clone()));
     let val = |v: &Option<Spanned<f64>>, default: f64| v.as_ref().map_or(default, |s| *s.get_ref());
@@ -248,12 +328,165 @@ pub fn dynamics_settings(spec: &DynamicsSpec) -> Result<DynamicsSettings, SpecEr
         }
         None => None,
     };
-    Ok(DynamicsSettings { links, drives, modal_cutoff_hz, steps_per_tooth, rediscretize_joint_change })
+    let mut user_links: Vec<UserLink> = Vec::new();
+    for (k, l) in spec.link.iter().flatten().enumerate() {
+        let u = user_link(l, k, base_dir, modes, zeta)?;
+        if let Some(other) = user_links.iter().find(|o| o.joint == u.joint) {
+            return Err((
+                format!(
+                    "dynamics.link[{k}].joint: joint {} already has a link (dynamics.link with joint {})",
+                    u.joint, other.joint
+                ),
+                Some(l.joint.span()),
+            ));
+        }
+        user_links.push(u);
+    }
+    Ok(DynamicsSettings { links, drives, modal_cutoff_hz, steps_per_tooth, rediscretize_joint_change, user_links })
+}
+
+/// One `[[dynamics.link]]` (number `k`, 0-based); `modes`, `zeta`: the `[dynamics]` defaults.
+fn user_link(l: &UserLinkSpec, k: usize, base_dir: &Path, modes: usize, zeta: f64) -> Result<UserLink, SpecError> {
+    let key = |name: &str| format!("dynamics.link[{k}].{name}");
+    let joint = usize::try_from(*l.joint.get_ref())
+        .ok()
+        .filter(|j| (1..=6).contains(j))
+        .ok_or_else(|| (format!("{}: expected a joint 1 to 6, got {}", key("joint"), l.joint.get_ref()), Some(l.joint.span())))?;
+    let damping_ratio = match &l.damping_ratio {
+        Some(d) if d.get_ref().is_finite() && (0.0..1.0).contains(d.get_ref()) => *d.get_ref(),
+        Some(d) => {
+            return Err((format!("{}: expected 0 <= zeta < 1, got {}", key("damping_ratio"), d.get_ref()), Some(d.span())));
+        }
+        None => zeta,
+    };
+    let mesh_only = [
+        ("units", l.units.as_ref().map(|v| v.span())),
+        ("material", l.material.as_ref().map(|v| v.span())),
+        ("interfaces", l.interfaces.as_ref().map(|v| v.span())),
+        ("positions", l.positions.as_ref().map(|v| v.span())),
+        ("modes", l.modes.as_ref().map(|v| v.span())),
+        ("f_max_hz", l.f_max_hz.as_ref().map(|v| v.span())),
+    ];
+    let source = match (&l.mesh, &l.superelement) {
+        (Some(_), Some(se)) => {
+            return Err((format!("{}: give mesh or superelement, not both", key("superelement")), Some(se.span())));
+        }
+        (None, Some(se)) => {
+            if let Some((name, span)) = mesh_only.iter().find(|(_, s)| s.is_some()) {
+                return Err((format!("{}: only for a mesh (a superelement is already reduced)", key(name)), span.clone()));
+            }
+            UserLinkSource::Superelement(base_dir.join(se.get_ref()))
+        }
+        (Some(mesh), None) => {
+            let path = base_dir.join(mesh.get_ref());
+            let scale = match &l.units {
+                Some(u) => mesh_unit_scale(u.get_ref()).map_err(|e| (format!("{}: {e}", key("units")), Some(u.span())))?,
+                None => 1e-3,
+            };
+            let material = match &l.material {
+                Some(m) => structural_material(m.get_ref()).map_err(|e| (format!("{}: {e}", key("material")), Some(m.span())))?,
+                None => robomach::fe::Material::STEEL,
+            };
+            let groups = match &l.interfaces {
+                Some(g) => match &g.get_ref()[..] {
+                    [a, b] => [a.clone(), b.clone()],
+                    other => {
+                        return Err((
+                            format!(
+                                "{}: expected the two physical groups [proximal, distal], got {}",
+                                key("interfaces"),
+                                other.len()
+                            ),
+                            Some(g.span()),
+                        ));
+                    }
+                },
+                None => ["A".to_string(), "B".to_string()],
+            };
+            let positions: [Option<[f64; 3]>; 2] = match &l.positions {
+                Some(p) => match &p.get_ref()[..] {
+                    [a, b] if a.iter().chain(b).all(|v| v.is_finite()) => [Some(*a), Some(*b)],
+                    _ => {
+                        return Err((
+                            format!("{}: expected two finite points [[x, y, z], [x, y, z]]", key("positions")),
+                            Some(p.span()),
+                        ));
+                    }
+                },
+                None => [None, None],
+            };
+            let max_modes = match &l.modes {
+                Some(m) => usize::try_from(*m.get_ref())
+                    .ok()
+                    .filter(|n| (1..=200).contains(n))
+                    .ok_or_else(|| (format!("{}: expected 1 to 200 modes, got {}", key("modes"), m.get_ref()), Some(m.span())))?,
+                None => modes,
+            };
+            let f_max_hz = match &l.f_max_hz {
+                Some(f) if *f.get_ref() > 0.0 => *f.get_ref(),
+                Some(f) => {
+                    return Err((
+                        format!("{}: expected a positive frequency, got {}", key("f_max_hz"), f.get_ref()),
+                        Some(f.span()),
+                    ));
+                }
+                None => f64::INFINITY,
+            };
+            let [g0, g1] = groups;
+            let name = Path::new(mesh.get_ref())
+                .file_stem()
+                .map_or_else(|| format!("link{joint}"), |s| s.to_string_lossy().into_owned());
+            UserLinkSource::Mesh {
+                path,
+                settings: LinkMeshSettings {
+                    name,
+                    material,
+                    scale,
+                    interfaces: [
+                        MeshInterface { group: g0, position: positions[0] },
+                        MeshInterface { group: g1, position: positions[1] },
+                    ],
+                    max_modes,
+                    f_max_hz,
+                },
+            }
+        }
+        (None, None) => {
+            return Err((
+                format!("dynamics.link[{k}]: give mesh = \"FILE.msh\" or superelement = \"FILE.json\""),
+                Some(l.joint.span()),
+            ));
+        }
+    };
+    Ok(UserLink { joint, source, damping_ratio })
+}
+
+/// Loads (and for meshes reduces) a user link; errors name the file.
+fn load_user_link(u: &UserLink) -> Result<(robomach::multibody_assembly::FlexibleLink, String), String> {
+    let (se, what) = match &u.source {
+        UserLinkSource::Mesh { path, settings } => {
+            (reduce_mesh_file(path, settings)?, format!("mesh {} ({} modes at most)", path.display(), settings.max_modes))
+        }
+        UserLinkSource::Superelement(path) => (load_superelement(path)?, format!("superelement {}", path.display())),
+    };
+    let line = format!(
+        "link {}: the user's {what}, {:.1} kg, {} modes from {:.1} Hz, {:.1} % modal damping",
+        u.joint,
+        se.mass,
+        se.n_modes(),
+        se.modal_frequencies_hz.first().copied().unwrap_or(f64::NAN),
+        u.damping_ratio * 100.0
+    );
+    Ok((flexible_link(se, u.damping_ratio)?, line))
 }
 
 /// [`dynamics_settings`] with the error located in `text` (`file:line:col: message`).
-pub fn dynamics_settings_in(spec: &DynamicsSpec, text: &str) -> Result<DynamicsSettings, (String, Option<(usize, usize)>)> {
-    dynamics_settings(spec).map_err(|(msg, span)| match span {
+pub fn dynamics_settings_in(
+    spec: &DynamicsSpec,
+    text: &str,
+    base_dir: &Path,
+) -> Result<DynamicsSettings, (String, Option<(usize, usize)>)> {
+    dynamics_settings(spec, base_dir).map_err(|(msg, span)| match span {
         Some(r) => {
             let (line, col, line_text) = locate(text, r.start);
             (format!("{msg}\n    | {line_text}"), Some((line, col)))
@@ -331,6 +564,30 @@ pub fn build_dynamic_model(
         DriveModel::IndependentPd { .. } => "drives: independent joint PD on motor-side positions".to_string(),
     }];
     let model = match settings.links {
+        _ if !settings.user_links.is_empty() => {
+            let mut links: [LinkBody; 6] = match settings.links {
+                LinkModel::Rigid => std::array::from_fn(|_| LinkBody::Rigid),
+                LinkModel::Flexible { modes, damping_ratio } => {
+                    let cb = CraigBamptonOptions { max_modes: modes, ..CraigBamptonOptions::default() };
+                    flexible_links_from_estimates(&gp225_link_estimates(), BEAM_ELEMENTS, &cb, damping_ratio)
+                        .map_err(|e| format!("flexible links: {e}"))?
+                }
+            };
+            description.push(match settings.links {
+                LinkModel::Rigid => "other links: rigid".to_string(),
+                LinkModel::Flexible { modes, .. } => {
+                    format!("other links: flexible, GP225 box-member ESTIMATES, Craig-Bampton with {modes} modes per link")
+                }
+            });
+            for u in &settings.user_links {
+                let (link, line) = load_user_link(u)?;
+                links[u.joint - 1] = LinkBody::Flexible(Box::new(link));
+                description.push(line);
+            }
+            DynamicModel::Flexible(Box::new(
+                FlexibleLinkAssembly::new(robot, &inertia, links, tcp, drives).map_err(|e| format!("dynamic model: {e}"))?,
+            ))
+        }
         LinkModel::Rigid => {
             description.push("links: rigid".into());
             DynamicModel::Rigid(Box::new(
@@ -366,11 +623,11 @@ mod tests {
 
     #[test]
     fn defaults_are_the_quasi_static_assumptions() {
-        let s = dynamics_settings(&DynamicsSpec::default()).unwrap();
+        let s = dynamics_settings(&DynamicsSpec::default(), Path::new("/jobs")).unwrap();
         assert_eq!(s, DynamicsSettings::default());
         assert_eq!(s.time_modal_cutoff_hz(), None);
         assert_eq!(s.process_settings(), ProcessSettings::default());
-        let f = dynamics_settings(&spec("links = \"flexible\"")).unwrap();
+        let f = dynamics_settings(&spec("links = \"flexible\""), Path::new("/jobs")).unwrap();
         assert_eq!(f.links, LinkModel::Flexible { modes: 4, damping_ratio: 0.02 });
         assert_eq!(f.time_modal_cutoff_hz(), Some(FLEXIBLE_MODAL_CUTOFF_HZ));
         assert_eq!(f.process_settings().rediscretize_joint_change, FLEXIBLE_REDISCRETIZE_RAD);
@@ -380,7 +637,7 @@ mod tests {
     fn every_key_is_read() {
         let s = dynamics_settings(&spec(
             "links = \"flexible\"\nlink_modes = 6\nlink_damping_ratio = 0.03\ndrives = \"computed-torque\"\nbandwidth_hz = 25\nloop_damping_ratio = 0.8\nmodal_cutoff_hz = inf\nsteps_per_tooth = 48\nrediscretize_mrad = 0.5\n",
-        ))
+        ), Path::new("/jobs"))
         .unwrap();
         assert_eq!(s.links, LinkModel::Flexible { modes: 6, damping_ratio: 0.03 });
         assert_eq!(s.drives, DriveModel::ComputedTorque(ComputedTorqueGains { bandwidth_hz: 25.0, damping_ratio: 0.8 }));
@@ -388,13 +645,13 @@ mod tests {
         assert_eq!(s.steps_per_tooth, Some(48));
         assert_eq!(s.process_settings().rediscretize_joint_change, 0.5e-3);
         assert_eq!(s.process_settings().modal_cutoff_hz, Some(f64::INFINITY));
-        assert_eq!(dynamics_settings(&spec("drives = \"locked\"")).unwrap().drives, DriveModel::BrakesLocked);
+        assert_eq!(dynamics_settings(&spec("drives = \"locked\""), Path::new("/jobs")).unwrap().drives, DriveModel::BrakesLocked);
     }
 
     #[test]
     fn bad_values_name_the_key_and_the_place() {
         let check = |text: &str, key: &str, line: usize, col: usize| {
-            let (msg, pos) = dynamics_settings_in(&spec(text), text).unwrap_err();
+            let (msg, pos) = dynamics_settings_in(&spec(text), text, Path::new("/jobs")).unwrap_err();
             assert!(msg.starts_with(&format!("dynamics.{key}")) || msg.starts_with("dynamics:"), "{msg}");
             assert_eq!(pos, Some((line, col)), "{text}: {msg}");
             msg
@@ -444,5 +701,102 @@ mod tests {
         let mut other = robot.clone();
         other.name = "other".into();
         assert!(build_dynamic_model(&other, &tcp, &flex).unwrap_err().contains("GP225"));
+    }
+
+    /// Link 4 of the GP225 estimates (a steel box tube along base x at the zero pose) meshed with
+    /// hexahedra, written as MSH in mm and named in `[[dynamics.link]]`.
+    fn forearm_mesh(dir: &Path) -> PathBuf {
+        let e = &gp225_link_estimates()[3];
+        let spec = robomach::fe::mesh::BoxBeamSpec {
+            length: e.length(),
+            width: e.width,
+            height: e.height,
+            wall: Some(e.wall),
+            n_length: 24,
+            n_wall: 1,
+            n_width: 4,
+            n_height: 4,
+        };
+        let mut link = robomach::craig_bampton::LinkModel::box_tube("forearm", &spec, e.material).unwrap();
+        for p in &mut link.mesh.nodes {
+            for k in 0..3 {
+                p[k] += e.start[k];
+            }
+        }
+        let groups: Vec<(&str, &[usize])> = link.interfaces.iter().map(|i| (i.name.as_str(), i.nodes.as_slice())).collect();
+        let path = dir.join("forearm.msh");
+        std::fs::write(&path, robomach::fe::gmsh::write_msh41(&link.mesh, &groups, 1e3).unwrap()).unwrap();
+        path
+    }
+
+    /// A user's meshed forearm in the assembly: the mesh and its saved superelement give the same
+    /// model; against the estimates' Timoshenko-beam forearm (same tube) the arm modes agree within
+    /// 1 % and the forearm's first bending mode within 5 % (solid hexahedra vs beam theory).
+    #[test]
+    fn a_user_meshed_link_replaces_the_estimate() {
+        let dir = std::env::temp_dir().join(format!("robomach-userlink-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        forearm_mesh(&dir);
+        let robot = Robot::gp225();
+        let tcp = Frame::from(&robomach::cell::tcp_along_flange_z(0.3));
+        let q = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
+        let text = "[[link]]\njoint = 4\nmesh = \"forearm.msh\"\nmaterial = \"steel\"\nmodes = 3\n";
+        let settings = dynamics_settings(&spec(text), &dir).unwrap();
+        assert_eq!(settings.user_links.len(), 1);
+        assert!(settings.has_flexible_links());
+        let (mesh_model, lines) = build_dynamic_model(&robot, &tcp, &settings).unwrap();
+        assert!(lines.iter().any(|l| l.contains("link 4: the user's mesh")), "{lines:?}");
+        let lin = mesh_model.model_at(&q);
+        assert_eq!(lin.n_dof(), 6 + 6 + 3);
+        // The same link as a saved superelement.
+        let se = match &settings.user_links[0].source {
+            UserLinkSource::Mesh { path, settings } => reduce_mesh_file(path, settings).unwrap(),
+            other => panic!("{other:?}"),
+        };
+        crate::link_meshes::save_superelement(&dir.join("forearm.json"), &se).unwrap();
+        let s2 = dynamics_settings(&spec("[[link]]\njoint = 4\nsuperelement = \"forearm.json\"\n"), &dir).unwrap();
+        let lin2 = build_dynamic_model(&robot, &tcp, &s2).unwrap().0.model_at(&q);
+        assert_eq!(lin.mass, lin2.mass);
+        assert_eq!(lin.stiffness, lin2.stiffness);
+        // Against the beam estimate of the same tube (only link 4 flexible there too).
+        let est = gp225_link_estimates();
+        let cb = CraigBamptonOptions { max_modes: 3, ..CraigBamptonOptions::default() };
+        let beams = flexible_links_from_estimates(&est, BEAM_ELEMENTS, &cb, 0.02).unwrap();
+        let mut links: [LinkBody; 6] = std::array::from_fn(|_| LinkBody::Rigid);
+        links[3] = beams[3].clone();
+        let inertia = RobotInertia::gp225(&robot);
+        let beam_asm = FlexibleLinkAssembly::new(&robot, &inertia, links, &tcp, DriveModel::BrakesLocked).unwrap();
+        let fa = robomach::modal_analysis::modal_analysis(&lin).unwrap().frequencies_hz;
+        let fb = robomach::modal_analysis::modal_analysis(&beam_asm.model_at(&q)).unwrap().frequencies_hz;
+        for k in 0..6 {
+            assert!((fa[k] / fb[k] - 1.0).abs() < 0.01, "arm mode {k}: solid {} vs beam {} Hz", fa[k], fb[k]);
+        }
+        assert!((fa[6] / fb[6] - 1.0).abs() < 0.05, "first forearm mode: solid {} vs beam {} Hz", fa[6], fb[6]);
+        eprintln!("solid forearm: {:.2?} Hz; beam forearm: {:.2?} Hz", &fa[..8], &fb[..8]);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn user_link_errors_name_the_key_and_the_place() {
+        let base = Path::new("/jobs");
+        let check = |text: &str, key: &str, line: usize| {
+            let (msg, pos) = dynamics_settings_in(&spec(text), text, base).unwrap_err();
+            assert!(msg.contains(key), "{msg}");
+            assert_eq!(pos.map(|p| p.0), Some(line), "{text}: {msg}");
+        };
+        check("[[link]]\njoint = 7\nmesh = \"a.msh\"", "dynamics.link[0].joint: expected a joint 1 to 6", 2);
+        check("[[link]]\njoint = 2\nmesh = \"a.msh\"\nsuperelement = \"a.json\"", "not both", 4);
+        check("[[link]]\njoint = 2\nsuperelement = \"a.json\"\nmaterial = \"steel\"", "link[0].material: only for a mesh", 4);
+        check("[[link]]\njoint = 2", "give mesh", 2);
+        check("[[link]]\njoint = 2\nmesh = \"a.msh\"\nunits = \"inch\"", "link[0].units", 4);
+        check("[[link]]\njoint = 2\nmesh = \"a.msh\"\ninterfaces = [\"A\"]", "link[0].interfaces", 4);
+        check("[[link]]\njoint = 2\nmesh = \"a.msh\"\nmaterial = \"cheese\"", "link[0].material", 4);
+        check("[[link]]\njoint = 2\nmesh = \"a.msh\"\n[[link]]\njoint = 2\nmesh = \"b.msh\"", "already has a link", 5);
+        check("[[link]]\njoint = 2\nmesh = \"a.msh\"\ndamping_ratio = 2", "link[0].damping_ratio", 4);
+        // A missing file is an error at build time that names it.
+        let s = dynamics_settings(&spec("[[link]]\njoint = 2\nmesh = \"nowhere.msh\""), base).unwrap();
+        let tcp = Frame::from(&robomach::cell::tcp_along_flange_z(0.3));
+        let e = build_dynamic_model(&Robot::gp225(), &tcp, &s).unwrap_err();
+        assert!(e.contains("/jobs/nowhere.msh"), "{e}");
     }
 }

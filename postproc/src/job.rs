@@ -484,7 +484,7 @@ impl Job {
                 None => err(msg),
             }
         })?;
-        let dynamics = crate::dynamic_model::dynamics_settings_in(&raw.dynamics, text)
+        let dynamics = crate::dynamic_model::dynamics_settings_in(&raw.dynamics, text, base_dir)
             .map_err(|(message, position)| JobError { file: file.to_path_buf(), position, message })?;
         Job::from_file(raw, file, base_dir, urdf, dynamics).map_err(err)
     }
