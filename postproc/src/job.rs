@@ -925,8 +925,11 @@ mod tests {
         assert!(e.starts_with("job.toml:8:14: dynamics.link_modes: expected 1 to 50"), "{e}");
         let e = load(&format!("[dynamics]\ndrives = \"servo\"\n{MIN}")).unwrap_err().to_string();
         assert!(e.starts_with("job.toml:2:10: dynamics.drives: expected \"brakes\" or \"computed-torque\""), "{e}");
+        let e = load(&format!("[dynamics]\nlinkz = \"rigid\"\n{MIN}")).unwrap_err().to_string();
+        assert!(e.starts_with("job.toml:2:1:") && e.contains("linkz"), "{e}");
+        // `link` is the [[dynamics.link]] array of user links.
         let e = load(&format!("[dynamics]\nlink = \"rigid\"\n{MIN}")).unwrap_err().to_string();
-        assert!(e.starts_with("job.toml:2:1:") && e.contains("link"), "{e}");
+        assert!(e.starts_with("job.toml:2:8:") && e.contains("expected a sequence"), "{e}");
         let e = load(&format!("[dynamics]\nsteps_per_tooth = \"many\"\n{MIN}")).unwrap_err().to_string();
         assert!(e.starts_with("job.toml:2:19:"), "{e}");
     }
