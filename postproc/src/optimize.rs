@@ -9,7 +9,7 @@
 use crate::atomic_write::{save_workbook_atomic, write_atomic_bytes};
 use crate::excel_interchange::{DEFAULT_JOINT_NAMES, InterchangeTable, write_interchange};
 use crate::job::Job;
-use crate::program_rewrite::{FeedEditSettings, TARGET_EDITS_UNSUPPORTED, write_plan_programs};
+use crate::program_rewrite::{CompensationEditSettings, FeedEditSettings, write_compensated_programs, write_plan_programs};
 use crate::progress::DelayedProgress;
 use crate::simulate::{JobToolpath, RunError, Simulation, build_toolpath, simulate_toolpath};
 use robomach::cell::Cell;
@@ -294,7 +294,8 @@ pub struct OptimizeOutputs {
 /// Write the optimization outputs into `dir`: the before/after table, the re-placed setup, the
 /// scheduled program in its own dialect where it is a dialect program
 /// ([`write_plan_programs`], into `<stem>-scheduled/`), else as G-code, the compensated
-/// toolpath as G-code, the Excel interchange and the workbook.
+/// program likewise ([`write_compensated_programs`], into `<stem>-compensated/`, else
+/// `<stem>-compensated.nc`), the Excel interchange and the workbook.
 pub fn write_optimize_outputs(job: &Job, o: &Optimization, dir: &Path, stem: &str) -> Result<OptimizeOutputs, RunError> {
     std::fs::create_dir_all(dir).map_err(|e| RunError(format!("{}: cannot create the output directory: {e}", dir.display())))?;
     let io = |p: &Path, e: std::io::Error| RunError(format!("{}: {e}", p.display()));
@@ -352,18 +353,36 @@ pub fn write_optimize_outputs(job: &Job, o: &Optimization, dir: &Path, stem: &st
         files.push(p);
     }
     if let Some(c) = &o.compensation {
-        if !programs.written.is_empty() {
-            notes.push(format!("compensated program: {TARGET_EDITS_UNSUPPORTED}"));
-        }
-        let p = dir.join(format!("{stem}-compensated.nc"));
-        let feeds: Vec<f64> = c.points.iter().map(|p| p.feed).collect();
-        write_atomic_bytes(
-            &p,
-            toolpath_gcode(&format!("{}: feed-scheduled and deflection-compensated by robomach", job.title), &c.points, &feeds)
-                .as_bytes(),
+        let compensated = write_compensated_programs(
+            job,
+            &o.points,
+            &c.points,
+            &o.ours.feed,
+            &o.ours.cell,
+            &dir.join(format!("{stem}-compensated")),
+            &CompensationEditSettings::default(),
         )
-        .map_err(|e| io(&p, e))?;
-        files.push(p);
+        .map_err(RunError)?;
+        for (_, written) in &compensated.written {
+            files.extend(written.iter().map(|w| w.path.clone()));
+        }
+        notes.extend(compensated.notes.iter().map(|n| format!("compensated program: {n}")));
+        // G-code for the operations not written in their dialect.
+        if compensated.written.is_empty() || !compensated.not_rewritten.is_empty() {
+            let p = dir.join(format!("{stem}-compensated.nc"));
+            let feeds: Vec<f64> = c.points.iter().map(|p| p.feed).collect();
+            write_atomic_bytes(
+                &p,
+                toolpath_gcode(
+                    &format!("{}: feed-scheduled and deflection-compensated by robomach", job.title),
+                    &c.points,
+                    &feeds,
+                )
+                .as_bytes(),
+            )
+            .map_err(|e| io(&p, e))?;
+            files.push(p);
+        }
     }
     let p = dir.join(format!("{stem}-scheduled-interchange.xlsx"));
     write_interchange(&p, &plan_interchange(&o.points, &o.ours), &DEFAULT_JOINT_NAMES).map_err(|e| RunError(e.to_string()))?;

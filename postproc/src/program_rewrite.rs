@@ -11,9 +11,13 @@
 //! - [`placement_edit`]: a re-placed cell becomes a [`PlacementEdit`] (the workpiece frame in
 //!   the robot base before and after, Eq. 1), which each dialect writes as its frame or by
 //!   transforming the targets.
-//! - Compensated targets: the motion model's [`ProgramEdits`] carries no target edits, so no
-//!   dialect writer can write a compensated program; [`TARGET_EDITS_UNSUPPORTED`] says so and
-//!   callers fall back to the G-code toolpath writer.
+//! - [`compensation_edits`]: a compensated toolpath (per-point corrections of the commanded
+//!   position, `robomach::compensation`) becomes per-motion [`FeedEdit::Corrected`] edits: each
+//!   cutting motion is replaced by straight moves to its corrected sample points, at the
+//!   schedule's feeds, the corrections expressed in the frame the motion's target is written
+//!   in. Sample points where the correction is linear in the path fraction (within
+//!   [`CompensationEditSettings::correction_tolerance`]) and the feed does not change are left
+//!   out. [`write_compensated_programs`] writes them in the program's dialect.
 //! - [`write_rewritten`]: outputs are written atomically; an original file is never
 //!   overwritten unless [`Destination::InPlace`] is asked for, and then a backup
 //!   (`<file>.bak`, or `<file>.bak.N` if that exists) is written first. Multi-file programs
@@ -23,14 +27,32 @@
 use crate::atomic_write::write_atomic_bytes;
 use crate::diagnostics::Diagnostics;
 use crate::nc::motion_toolpath::{ToolpathContext, motions_to_toolpath};
-use crate::nc::{DialectKind, FeedEdit, FeedSegment, NcDialect, NcOptions, NcProgram, PlacementEdit, ProgramEdits, SourceFile};
+use crate::nc::{
+    CorrectedSegment, DialectKind, FeedEdit, FeedSegment, NcDialect, NcOptions, NcProgram, PlacementEdit, ProgramEdits,
+    SourceFile, TargetCorrection,
+};
 use robomach::cell::Cell;
 use robomach::toolpath::{ClPoint, MotionKind, resample};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// Why a compensated program is not written in the program's own dialect.
-pub const TARGET_EDITS_UNSUPPORTED: &str = "the NC writers take feed, placement and paging edits but no per-point target edits, so the compensated toolpath is written as G-code (part frame), not in the program's dialect";
+/// How a compensated toolpath is turned into motion edits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CompensationEditSettings {
+    /// A sample point is left out where the linear interpolation of its neighbours' corrections
+    /// is within this distance of its own [m].
+    pub correction_tolerance: f64,
+    /// Neighbouring feeds whose ratio differs from 1 by at most this fraction are one segment
+    /// (the smaller feed is written).
+    pub feed_resolution: f64,
+}
+
+impl Default for CompensationEditSettings {
+    /// 1 um (the mm dialects' coordinate resolution), 1 % feed steps.
+    fn default() -> Self {
+        CompensationEditSettings { correction_tolerance: 1e-6, feed_resolution: 0.01 }
+    }
+}
 
 /// How schedule feeds are turned into motion edits.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -154,6 +176,124 @@ pub fn feed_edits(points: &[ClPoint], feeds: &[f64], settings: &FeedEditSettings
         edits.insert(motion, edit);
     }
     Ok(edits)
+}
+
+/// Per-motion corrected edits ([`FeedEdit::Corrected`]) of a compensated toolpath. `points` are
+/// a program's toolpath points ([`program_points`]), `feeds[i]` [m/s] the feed of the segment
+/// ending at point `i`, `corrections[i]` [m] the commanded-minus-nominal position of point `i`
+/// in the part frame. Every cutting motion with a correction or a feed change gets an edit; the
+/// corrections are rotated into the motion's target frame
+/// ([`crate::nc::motion_toolpath::target_frame_in_part`]). Errors: lengths differ, a feed is
+/// not a finite positive number, a correction is not finite.
+pub fn compensation_edits(
+    program: &NcProgram,
+    ctx: &ToolpathContext<'_>,
+    points: &[ClPoint],
+    feeds: &[f64],
+    corrections: &[nalgebra::Vector3<f64>],
+    settings: &CompensationEditSettings,
+) -> Result<BTreeMap<usize, FeedEdit>, String> {
+    if points.len() != feeds.len() || points.len() != corrections.len() {
+        return Err(format!(
+            "{} toolpath points, {} feeds and {} corrections: expected one of each per point",
+            points.len(),
+            feeds.len(),
+            corrections.len()
+        ));
+    }
+    let tol = settings.correction_tolerance.max(0.0);
+    let res = settings.feed_resolution.max(0.0);
+    let mut edits = BTreeMap::new();
+    let mut i = 1;
+    while i < points.len() {
+        let motion = points[i].motion;
+        if points[i].kind != MotionKind::Feed || points[i].operation != points[i - 1].operation {
+            i += 1;
+            continue;
+        }
+        let start = points[i - 1].arc_length;
+        let mut j = i;
+        while j < points.len()
+            && points[j].motion == motion
+            && points[j].kind == MotionKind::Feed
+            && points[j].operation == points[i].operation
+        {
+            let (f, c) = (feeds[j], corrections[j]);
+            if !(f.is_finite() && f > 0.0) {
+                return Err(format!(
+                    "point {j} (motion {motion}, line {}): feed {f} m/s: expected a positive number",
+                    points[j].line
+                ));
+            }
+            if !c.iter().all(|v| v.is_finite()) {
+                return Err(format!(
+                    "point {j} (motion {motion}, line {}): correction {c:?}: expected finite values",
+                    points[j].line
+                ));
+            }
+            j += 1;
+        }
+        let range = i..j;
+        i = j;
+        let length = points[range.end - 1].arc_length - start;
+        if length <= 0.0 {
+            continue;
+        }
+        let programmed = points[range.start].feed;
+        let changed = range.clone().any(|k| corrections[k].norm() > 1e-12 || (feeds[k] - programmed).abs() > 1e-12 * programmed);
+        if !changed {
+            continue;
+        }
+        let Some(frame) = crate::nc::motion_toolpath::target_frame_in_part(program, motion, ctx) else {
+            return Err(format!("motion {motion}: the program has {} motions", program.motions.len()));
+        };
+        // Corrections and fractions of the motion's points; keep the ends of straight runs.
+        let fraction = |k: usize| if k + 1 == range.end { 1.0 } else { (points[k].arc_length - start) / length };
+        let kept = keep_points(range.clone(), &fraction, corrections, feeds, tol, res);
+        let mut segments = Vec::with_capacity(kept.len());
+        let mut prev = range.start;
+        for &k in &kept {
+            let feed = (prev..=k).map(|q| feeds[q]).fold(f64::INFINITY, f64::min);
+            let t = frame.r.transpose() * corrections[k];
+            segments.push(CorrectedSegment { end_fraction: fraction(k), feed, correction: TargetCorrection::translation(t) });
+            prev = k + 1;
+        }
+        edits.insert(motion, FeedEdit::Corrected(segments));
+    }
+    Ok(edits)
+}
+
+/// The points of `range` (one motion, preceded by its start point) that end corrected
+/// segments: the last one, and each point that cannot be left out because the correction
+/// leaves the straight interpolation between the kept neighbours by more than `tol`, or the
+/// feed changes by more than `res`, somewhere along the merged piece.
+fn keep_points(
+    range: std::ops::Range<usize>,
+    fraction: &dyn Fn(usize) -> f64,
+    corrections: &[nalgebra::Vector3<f64>],
+    feeds: &[f64],
+    tol: f64,
+    res: f64,
+) -> Vec<usize> {
+    let fits = |a: usize, e: usize| {
+        let (fa, fe) = (fraction(a), fraction(e));
+        let (lo, hi) = (a + 1..=e).map(|q| feeds[q]).fold((f64::INFINITY, 0.0f64), |(l, h), f| (l.min(f), h.max(f)));
+        hi <= lo * (1.0 + res)
+            && (a + 1..e).all(|q| {
+                let t = if fe > fa { (fraction(q) - fa) / (fe - fa) } else { 0.0 };
+                (corrections[a] + (corrections[e] - corrections[a]) * t - corrections[q]).norm() <= tol
+            })
+    };
+    let mut kept = Vec::new();
+    let mut a = range.start.saturating_sub(1);
+    for k in range.start..range.end.saturating_sub(1) {
+        if !fits(a, k + 1) {
+            kept.push(k);
+            a = k;
+        }
+    }
+    kept.push(range.end - 1);
+    kept
 }
 
 /// Merge runs shorter than `min_len` into the neighbour with the closer feed (the merged run
@@ -377,6 +517,82 @@ pub fn write_plan_programs(
     dir: &Path,
     settings: &FeedEditSettings,
 ) -> Result<PlanPrograms, String> {
+    write_programs(job, points, feeds, None, cell, dir, settings, &CompensationEditSettings::default())
+}
+
+/// Write the compensated programs of a plan in their own dialects, like
+/// [`write_plan_programs`]: `commanded` are the compensated points of the job's toolpath
+/// `points` (same indices, part frame, `robomach::compensation`), `feeds` the plan's feeds;
+/// every cutting motion becomes straight moves to its corrected points
+/// ([`compensation_edits`]). The placement edit from the job's cell to `cell` is written too.
+pub fn write_compensated_programs(
+    job: &crate::job::Job,
+    points: &[ClPoint],
+    commanded: &[ClPoint],
+    feeds: &[f64],
+    cell: &Cell,
+    dir: &Path,
+    settings: &CompensationEditSettings,
+) -> Result<PlanPrograms, String> {
+    if commanded.len() != points.len() {
+        return Err(format!(
+            "{} compensated points for {} toolpath points: expected one per point",
+            commanded.len(),
+            points.len()
+        ));
+    }
+    let deltas: Vec<nalgebra::Vector3<f64>> = commanded.iter().zip(points).map(|(c, p)| c.position - p.position).collect();
+    write_programs(job, points, feeds, Some(&deltas), cell, dir, &FeedEditSettings::default(), settings)
+}
+
+/// The corrections (part frame [m]) on a program's own points: linear in path length between
+/// the job's points (aligned like [`feeds_on_program_points`]); `None` if the paths differ.
+fn corrections_on_program_points(
+    program_points: &[ClPoint],
+    job_points: &[ClPoint],
+    job_corrections: &[nalgebra::Vector3<f64>],
+    tolerance: f64,
+) -> Option<Vec<nalgebra::Vector3<f64>>> {
+    if program_points.len() == job_points.len()
+        && program_points.iter().zip(job_points).all(|(a, b)| (a.position - b.position).norm() <= 1e-9 && a.motion == b.motion)
+    {
+        return Some(job_corrections.to_vec());
+    }
+    let first = program_points.first()?;
+    let j0 = job_points.iter().position(|q| (q.position - first.position).norm() <= tolerance)?;
+    let offset = job_points[j0].arc_length - first.arc_length;
+    let mut out = Vec::with_capacity(program_points.len());
+    for p in program_points {
+        let s = offset + p.arc_length;
+        let j = job_points.partition_point(|q| q.arc_length < s).min(job_points.len().saturating_sub(1));
+        let q = job_points.get(j)?;
+        let (c, at) = match j.checked_sub(1).map(|i| (&job_points[i], i)) {
+            Some((r, i)) if q.arc_length > r.arc_length && s < q.arc_length => {
+                let t = ((s - r.arc_length) / (q.arc_length - r.arc_length)).clamp(0.0, 1.0);
+                (job_corrections[i] + (job_corrections[j] - job_corrections[i]) * t, r.position + (q.position - r.position) * t)
+            }
+            _ => (job_corrections[j], q.position),
+        };
+        if (p.position - at).norm() > tolerance {
+            return None;
+        }
+        out.push(c);
+    }
+    Some(out)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn write_programs(
+    job: &crate::job::Job,
+    points: &[ClPoint],
+    feeds: &[f64],
+    corrections: Option<&[nalgebra::Vector3<f64>]>,
+    cell: &Cell,
+    dir: &Path,
+    settings: &FeedEditSettings,
+    compensation: &CompensationEditSettings,
+) -> Result<PlanPrograms, String> {
+    let what = if corrections.is_some() { "compensated" } else { "scheduled" };
     let mut out = PlanPrograms::default();
     let chain = robomach::kinematics::Chain::new(&job.robot);
     let ctx = ToolpathContext { chain: &chain, tcp: job.cell.tcp_frame(), part_in_base: job.cell.part_in_base() };
@@ -403,20 +619,27 @@ pub fn write_plan_programs(
             out.not_rewritten.push(i);
             continue;
         };
+        let tolerance = 10.0 * job.chord_tolerance + 1e-6;
         let mapped = program_points(&program, &ctx, job.chord_tolerance, job.sample_spacing, i).ok().and_then(|mine| {
-            Some((
-                feeds_on_program_points(&mine, &points[range.clone()], &feeds[range.clone()], 10.0 * job.chord_tolerance + 1e-6)?,
-                mine,
-            ))
+            let f = feeds_on_program_points(&mine, &points[range.clone()], &feeds[range.clone()], tolerance)?;
+            let c = match corrections {
+                Some(c) => Some(corrections_on_program_points(&mine, &points[range.clone()], &c[range.clone()], tolerance)?),
+                None => None,
+            };
+            Some((f, c, mine))
         });
-        let Some((program_feeds, mine)) = mapped else {
+        let Some((program_feeds, program_corrections, mine)) = mapped else {
             out.notes.push(format!(
-                "{name}: the dialect reader's toolpath differs from the job's: the scheduled program is written as G-code"
+                "{name}: the dialect reader's toolpath differs from the job's: the {what} program is written as G-code"
             ));
             out.not_rewritten.push(i);
             continue;
         };
-        let mut edits = ProgramEdits { feeds: feed_edits(&mine, &program_feeds, settings)?, placement, max_lines_per_file: None };
+        let feeds = match &program_corrections {
+            Some(c) => compensation_edits(&program, &ctx, &mine, &program_feeds, c, compensation)?,
+            None => feed_edits(&mine, &program_feeds, settings)?,
+        };
+        let mut edits = ProgramEdits { feeds, placement, max_lines_per_file: None };
         let files = match rewrite_program(&program, &edits, &job.nc_options) {
             Ok(f) => f,
             Err(e) if edits.placement.is_some() => {

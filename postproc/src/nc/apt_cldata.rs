@@ -46,6 +46,10 @@
 //! - `FeedEdit::Split`: `GOTO`s (after a copy of the `MOVARC` for circular motions) are inserted
 //!   before the motion, each after a `FEDRAT` with its feed where it changes; tool axes by slerp.
 //!   Rapids, `FROM`, `GODLTA` and full circles cannot be split (error).
+//! - `FeedEdit::Corrected` (compensation): `GOTO`s to the corrected points are inserted like a
+//!   split's, the motion's own `GOTO` goes to the corrected end, and the `MOVARC` of a circular
+//!   motion becomes a `$$` comment (the corrected points are not on a circle: straight GOTOs).
+//!   A `GODLTA` right after a corrected motion is an error (it would carry the correction).
 //! - `placement`: CLDATA has no frame statement, so every `GOTO`/`FROM` (position and axis),
 //!   `GODLTA` delta, `MOVARC` centre and axis and `TLAXIS` is transformed by `old^-1 * new`. A
 //!   rotation that tilts the tool axis of motions without `i,j,k` (3-axis files) is an error.
@@ -1078,6 +1082,8 @@ struct Writer<'p> {
     cur_before: Option<Key>,
     pending: Option<Fedrat>,
     transform: Option<Isometry3<f64>>,
+    /// The last motion was corrected (its end moved): a `GODLTA` after it would carry that.
+    moved: bool,
 }
 
 fn span(start: usize, end: usize) -> SourceSpan {
@@ -1223,7 +1229,14 @@ impl Writer<'_> {
     }
 
     fn motion_edit(&mut self, m: &AptMotion) -> Result<(), String> {
-        let (g, repl) = self.transformed(m)?;
+        let moved = std::mem::take(&mut self.moved);
+        if moved && m.word == Word::Godlta {
+            return Err("a GODLTA after a corrected motion would carry the correction: expected GOTO".into());
+        }
+        let (g, mut repl) = self.transformed(m)?;
+        if let Some(FeedEdit::Corrected(segments)) = self.edits.feeds.get(&m.index) {
+            self.corrected(m, &g, segments, &mut repl)?;
+        }
         for (s, t) in &repl {
             self.out.push(TextEdit { span: span(s.0, s.1), text: t.clone() });
         }
@@ -1244,6 +1257,44 @@ impl Writer<'_> {
                 // A FEDRAT between the MOVARC and its GOTO is replaced wherever it stands.
                 if !self.take_pending(&f, Some(&t), m.insert_at, true) {
                     self.feed_to(&f, Some(&t), &indent, &mut insert);
+                }
+            }
+            Some(FeedEdit::Corrected(segments)) => {
+                let Some(f) = m.fedrat else { return Err("the motion has no FEDRAT".into()) };
+                let unit = if m.inch { INCH } else { MM };
+                let prec = if m.inch { 4 } else { 3 };
+                let r = self.transform.map_or_else(nalgebra::UnitQuaternion::identity, |t| t.rotation);
+                let n = segments.len();
+                let inside = f.stmt.0 > m.insert_at;
+                if inside {
+                    self.cur = self.cur_before.clone();
+                }
+                for (j, s) in segments.iter().enumerate() {
+                    let t = self.fedrat_number(m, &f, s.feed)?;
+                    if j == n - 1 && inside {
+                        self.take_pending(&f, Some(&t), m.insert_at, true);
+                        break;
+                    }
+                    if !(j == 0 && !inside && self.take_pending(&f, Some(&t), m.insert_at, false)) {
+                        self.feed_to(&f, Some(&t), &indent, &mut insert);
+                    }
+                    if j == n - 1 {
+                        break;
+                    }
+                    let (p, a) = corrected_point(m, &g, &r, s);
+                    let mut gr = Vec::new();
+                    for k in 0..3 {
+                        gr.push((m.nums[k], self.like(m.nums[k], p[k] / unit, prec)));
+                    }
+                    if m.count == 6 {
+                        for k in 0..3 {
+                            gr.push((m.nums[3 + k], self.like(m.nums[3 + k], a[k], 6)));
+                        }
+                    }
+                    insert.push_str(&indent);
+                    let text = self.replaced(m.stmt.0, m.stmt.1, gr);
+                    insert.push_str(&text);
+                    insert.push_str(self.eol);
                 }
             }
             Some(FeedEdit::Split(segments)) => {
@@ -1324,6 +1375,70 @@ impl Writer<'_> {
     }
 }
 
+impl Writer<'_> {
+    /// `FeedEdit::Corrected`: the checks, the motion's own GOTO to the corrected end (in
+    /// `repl`), and the MOVARC of a circular motion turned into a comment (the motion becomes
+    /// straight GOTOs).
+    fn corrected(
+        &mut self,
+        m: &AptMotion,
+        g: &AptMotion,
+        segments: &[super::CorrectedSegment],
+        repl: &mut Replacements,
+    ) -> Result<(), String> {
+        super::check_corrected_segments(segments)?;
+        if m.rapid {
+            return Err("a rapid motion (RAPID, FROM) cannot be corrected: expected a feed motion".into());
+        }
+        if m.word != Word::Goto {
+            return Err("only GOTO motions can be corrected (not FROM or GODLTA)".into());
+        }
+        if m.length <= 1e-12 {
+            return Err("a motion of zero length cannot be corrected along its path".into());
+        }
+        let unit = if m.inch { INCH } else { MM };
+        let prec = if m.inch { 4 } else { 3 };
+        let r = self.transform.map_or_else(nalgebra::UnitQuaternion::identity, |t| t.rotation);
+        let Some(last) = segments.last() else { return Ok(()) };
+        let (p, a) = corrected_point(m, g, &r, last);
+        repl.retain(|(s, _)| !m.nums.contains(s));
+        for k in 0..3 {
+            repl.push((m.nums[k], self.like(m.nums[k], p[k] / unit, prec)));
+        }
+        if m.count == 6 {
+            for k in 0..3 {
+                repl.push((m.nums[3 + k], self.like(m.nums[3 + k], a[k], 6)));
+            }
+        } else if (a - g.axis_end).norm() > 1e-9 {
+            return Err("a rotation correction of a GOTO without i, j, k: expected a six-value GOTO".into());
+        }
+        if let Some(c) = &m.circle {
+            let (a0, a1) = c.stmt;
+            self.out.retain(|e| e.span.end <= a0 || e.span.start >= a1);
+            self.out.push(TextEdit { span: span(a0, a1), text: "$$ robomach: arc compensated as straight GOTOs".into() });
+        }
+        self.moved = true;
+        Ok(())
+    }
+}
+
+/// The corrected point and tool axis of a segment end of motion `m` (`g`: its geometry as
+/// written, after the placement transform of rotation `r`).
+fn corrected_point(
+    m: &AptMotion,
+    g: &AptMotion,
+    r: &nalgebra::UnitQuaternion<f64>,
+    s: &super::CorrectedSegment,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let fr = s.end_fraction.min(1.0);
+    let p = match &g.circle {
+        Some(c) => circle_point(&g.start, &g.end, c, m.sweep, fr),
+        None => g.start + (g.end - g.start) * fr,
+    };
+    let a = if g.circle.is_some() { g.axis_end } else { slerp_axis(&g.axis_start, &g.axis_end, fr) };
+    (p + r * s.correction.translation, r * s.correction.rotation * r.inverse() * a)
+}
+
 impl AptSink for Writer<'_> {
     fn fedrat(&mut self, f: &Fedrat) {
         self.pending = Some(*f);
@@ -1364,6 +1479,7 @@ fn text_edits(program: &NcProgram, edits: &ProgramEdits, options: &NcOptions) ->
         cur_before: None,
         pending: None,
         transform: edits.placement.map(|p| p.old_frame.inverse() * p.new_frame),
+        moved: false,
     };
     read(&program.files, options, &mut w)?;
     let count = program.motions.len();

@@ -2038,6 +2038,11 @@ impl Writer<'_> {
             match edit {
                 FeedEdit::Set(v) => self.set_feed(e, *v),
                 FeedEdit::Split(segs) => self.split(e, segs),
+                FeedEdit::Corrected(_) => {
+                    let Some((fi, l, _)) = self.motion_stmt(e) else { continue };
+                    let at = l.start;
+                    self.err_at(fi, at, super::CORRECTIONS_UNSUPPORTED);
+                }
             }
         }
     }

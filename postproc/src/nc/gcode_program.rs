@@ -58,6 +58,14 @@
 //!   original block's number (evenly spaced); without a gap (or without a number on the block)
 //!   they have none. A block that starts or ends compensation (G41/G42/G40, G43..G49) or a
 //!   G28/G30 move cannot be split (error).
+//! - `FeedEdit::Corrected` (compensation): a G90 G1/G2/G3 move becomes straight `G1` blocks to
+//!   the corrected points (the new blocks before the original block, which is the last one:
+//!   its axis words are rewritten, an arc's `G2|G3` becomes `G1` and its `I J K|R` words go).
+//!   Arcs become lines because the corrected points are not on a circle. Under G90 the next
+//!   uncorrected block gets the axis words whose modal value the correction moved. Errors:
+//!   G91 (the increments of later blocks would carry the correction), rapid/home moves, an
+//!   uncorrected arc or split right after a corrected move (its start moved), an F word inside
+//!   the axis words of a corrected arc.
 //! - `placement`: if the new work frame has no rotation (and, when the program defines frames
 //!   with G10 L2, the old one neither), the work offsets are written: the program's `G10 L2`
 //!   blocks get the moved values and every other work offset the motions use gets a
@@ -427,6 +435,43 @@ pub(crate) fn check_segments(segments: &[super::FeedSegment]) -> Result<(), Stri
     Ok(())
 }
 
+/// The number of a block's `G2`/`G3` word (byte range in `line`, comments skipped), if it has
+/// one.
+fn arc_code_word(line: &str) -> Option<(usize, usize)> {
+    let b = line.as_bytes();
+    let mut i = 0;
+    while i < b.len() {
+        match b[i] {
+            b'(' => {
+                while i < b.len() && b[i] != b')' {
+                    i += 1;
+                }
+            }
+            b';' => return None,
+            b'G' | b'g' => {
+                let mut j = i + 1;
+                while j < b.len() && b[j] == b' ' {
+                    j += 1;
+                }
+                let start = j;
+                while j < b.len() && b[j].is_ascii_digit() {
+                    j += 1;
+                }
+                let digits = line.get(start..j).unwrap_or("");
+                let plain = j >= b.len() || b[j] != b'.';
+                if plain && matches!(digits.trim_start_matches('0'), "2" | "3") {
+                    return Some((start, j));
+                }
+                i = j.max(i + 1);
+                continue;
+            }
+            _ => {}
+        }
+        i += 1;
+    }
+    None
+}
+
 /// Unit vector between `a` and `b` at `t` (slerp; `a` if they are opposite).
 pub(crate) fn slerp_axis(a: &Vector3<f64>, b: &Vector3<f64>, t: f64) -> Vector3<f64> {
     let (ua, ub) = (unit_axis(a), unit_axis(b));
@@ -575,6 +620,9 @@ struct Writer<'p> {
     place: Place,
     used_frames: BTreeSet<u32>,
     out_vec: Vector3<f64>,
+    /// After a corrected move: the written end (output frame) when it differs from the
+    /// original end, which later G90 blocks must not take from the modal state.
+    moved: Option<Vector3<f64>>,
 }
 
 impl NcSink for Writer<'_> {
@@ -587,14 +635,22 @@ impl NcSink for Writer<'_> {
         self.used_frames.insert(m.frame);
         let mut words = LineWords::default();
         let mut before = String::new();
-        let result = self.output_geometry(m, &mut words).and_then(|g| match self.edits.feeds.get(&m.index) {
-            None => {
-                self.settle_feed(m, None, false, &mut words);
-                Ok(())
-            }
-            Some(FeedEdit::Set(v)) => self.set_feed(m, *v, &mut words),
-            Some(FeedEdit::Split(segments)) => self.split(m, &g, segments, &mut words, &mut before),
-        });
+        let edit = self.edits.feeds.get(&m.index);
+        let result = self
+            .output_geometry(m, &mut words)
+            .and_then(|g| match edit {
+                Some(FeedEdit::Corrected(_)) => Ok(g),
+                _ => self.after_moved(m, &g, edit.is_some(), &mut words).map(|()| g),
+            })
+            .and_then(|g| match edit {
+                None => {
+                    self.settle_feed(m, None, false, &mut words);
+                    Ok(())
+                }
+                Some(FeedEdit::Set(v)) => self.set_feed(m, *v, &mut words),
+                Some(FeedEdit::Split(segments)) => self.split(m, &g, segments, &mut words, &mut before),
+                Some(FeedEdit::Corrected(segments)) => self.corrected(m, &g, segments, &mut words, &mut before),
+            });
         match result {
             Ok(()) => self.flush(m.file, m.line_start, m.words_end, words, before),
             Err(msg) if self.errors.len() < crate::gcode::MAX_ERRORS => {
@@ -648,6 +704,7 @@ impl<'p> Writer<'p> {
             place,
             used_frames: BTreeSet::new(),
             out_vec: Vector3::z(),
+            moved: None,
         }
     }
 
@@ -824,6 +881,208 @@ impl<'p> Writer<'p> {
         }
         let text = self.feed_text(m, v, m.length)?;
         self.settle_feed(m, Some(text), true, words);
+        Ok(())
+    }
+
+    /// An uncorrected block after a corrected move: under G90 write the axes the block takes
+    /// from the modal state, whose written value the correction moved.
+    fn after_moved(&mut self, m: &NcMotion, g: &OutGeom, edited: bool, words: &mut LineWords) -> Result<(), String> {
+        let Some(w) = self.moved.take() else { return Ok(()) };
+        if m.home {
+            return Ok(());
+        }
+        if !m.absolute {
+            return Err("an incremental (G91) block after a corrected move would carry the correction: expected G90".into());
+        }
+        if g.arc.is_some() || edited {
+            return Err("this arc or split move starts where the previous corrected move ends, not at its programmed start: expected it corrected too".into());
+        }
+        for k in 0..3 {
+            let v = self.coord(g.end[k], m.inch);
+            if m.axis_words[k].is_none() && v != self.coord(w[k], m.inch) {
+                words.set(XYZ[k], v, None);
+            }
+        }
+        Ok(())
+    }
+
+    /// `FeedEdit::Corrected`: straight blocks to the corrected points (module doc).
+    fn corrected(
+        &mut self,
+        m: &NcMotion,
+        g: &OutGeom,
+        segments: &[super::CorrectedSegment],
+        words: &mut LineWords,
+        before: &mut String,
+    ) -> Result<(), String> {
+        super::check_corrected_segments(segments)?;
+        if m.kind == GMotion::Rapid || m.home {
+            return Err("a rapid (G0, G28, G30) move cannot be corrected: expected a G1, G2 or G3 move".into());
+        }
+        if !m.absolute {
+            return Err(
+                "an incremental (G91) move cannot be corrected (the later increments would carry the correction): expected G90"
+                    .into(),
+            );
+        }
+        if m.line_groups & (bit(Group::CutterComp) | bit(Group::ToolLength) | bit(Group::NonModal)) != 0 {
+            return Err(
+                "the block starts or ends compensation (G40-G42, G43-G49) or is non-modal: expected a plain G1, G2 or G3 block"
+                    .into(),
+            );
+        }
+        if m.length <= 1e-12 {
+            return Err("a move of zero length cannot be corrected along its path".into());
+        }
+        let rot = self.transform(m.frame).map_or_else(UnitQuaternion::identity, |t| t.rotation);
+        let point = |f: f64| match &g.arc {
+            Some(a) => arc_point(a, f),
+            None => g.start + (g.end - g.start) * f,
+        };
+        let axis_at = |f: f64| if g.arc.is_some() { g.axis_end } else { slerp_axis(&g.axis_start, &g.axis_end, f) };
+        let n = segments.len();
+        let line = self.text(m.file, m.line_start, m.line_end);
+        let sep = self.sep();
+        let eol = self.eol.get(m.file).copied().unwrap_or("\n");
+        let numbers = gap_numbers(m.prev_n, m.n_word.map(|w| w.0), n - 1);
+        let own_n = m.n_word.map(|w| self.text(m.file, w.1, w.2));
+        let trimmed = line.trim_start();
+        let prefix = match trimmed.strip_prefix('/') {
+            Some(rest) => {
+                let digit = rest.as_bytes().first().is_some_and(u8::is_ascii_digit);
+                let len = line.len() - trimmed.len() + 1 + usize::from(digit);
+                format!("{}{}", line.get(..len).unwrap_or("/"), sep)
+            }
+            None => String::new(),
+        };
+        let mut modal = Vec::new();
+        let groups = m.line_groups;
+        if groups & bit(Group::Units) != 0 {
+            modal.push(if m.inch { "G20" } else { "G21" });
+        }
+        if groups & bit(Group::Distance) != 0 {
+            modal.push("G90");
+        }
+        if groups & bit(Group::FeedMode) != 0 {
+            modal.push(m.feed_mode.code());
+        }
+        if groups & bit(Group::WorkOffset) != 0 {
+            modal.push(
+                ["G54", "G55", "G56", "G57", "G58", "G59"].get(m.frame.saturating_sub(1) as usize).copied().unwrap_or("G54"),
+            );
+        }
+        let vector = self.styles.vector.clone();
+        let fv = |x: f64| vector.format(x, 6);
+        let mut prev_point = self.moved.take().unwrap_or(g.start);
+        let mut last_text = String::new();
+        let mut end = g.end;
+        let mut end_axis = g.axis_end;
+        for (j, seg) in segments.iter().enumerate() {
+            let f = seg.end_fraction.min(1.0);
+            let p = point(f) + rot * seg.correction.translation;
+            let axis = rot * seg.correction.rotation * rot.inverse() * axis_at(f);
+            let text = self.feed_text(m, seg.feed, (p - prev_point).norm())?;
+            if j == n - 1 {
+                last_text = text;
+                end = p;
+                end_axis = axis;
+                break;
+            }
+            let mut parts: Vec<String> = Vec::new();
+            if let Some(nums) = &numbers
+                && let Some(num) = nums.get(j)
+            {
+                parts.push(n_text(*num, own_n));
+            }
+            if j == 0 {
+                parts.extend(modal.iter().map(|c| (*c).to_owned()));
+            }
+            parts.push("G1".to_owned());
+            for k in 0..3 {
+                let v = self.coord(p[k], m.inch);
+                if v != self.coord(prev_point[k], m.inch) {
+                    parts.push(format!("{}{v}", XYZ[k] as char));
+                }
+            }
+            if m.tcp && (0..3).any(|k| fv(axis[k]) != fv(self.out_vec[k])) {
+                for k in 0..3 {
+                    parts.push(format!("{}{}", IJK[k] as char, fv(axis[k])));
+                }
+                self.out_vec = axis;
+            }
+            parts.push(format!("F{text}"));
+            before.push_str(&prefix);
+            before.push_str(&parts.join(sep));
+            before.push_str(eol);
+            self.cur = Some((FText::New(text), m.inch));
+            prev_point = p;
+        }
+        // The original block is the last piece, to the corrected end.
+        if let Some(a) = &g.arc {
+            let _ = a;
+            let Some((ra, rb)) = m.target_range else {
+                return Err("internal: an arc block without axis words".into());
+            };
+            if let Some(fw) = m.f_in_force
+                && fw.file == m.file
+                && fw.start >= ra
+                && fw.end <= rb
+            {
+                return Err("the F word stands between the arc's axis words: expected F after them to correct the arc".into());
+            }
+            words.sets.retain(|w| !b"XYZIJKR".contains(&w.0));
+            let mut axes = Vec::new();
+            for k in 0..3 {
+                let v = self.coord(end[k], m.inch);
+                if m.axis_words[k].is_some() || v != self.coord(prev_point[k], m.inch) {
+                    axes.push(format!("{}{v}", XYZ[k] as char));
+                }
+            }
+            if axes.is_empty() {
+                axes.push(format!("X{}", self.coord(end[0], m.inch)));
+            }
+            self.out.push(TextEdit { span: SourceSpan { file: m.file, start: ra, end: rb, line: 0 }, text: axes.join(sep) });
+            match arc_code_word(line) {
+                Some((a, b)) => self.out.push(TextEdit {
+                    span: SourceSpan { file: m.file, start: m.line_start + a, end: m.line_start + b, line: 0 },
+                    text: "1".into(),
+                }),
+                None => self
+                    .out
+                    .push(TextEdit { span: SourceSpan { file: m.file, start: ra, end: ra, line: 0 }, text: format!("G1{sep}") }),
+            }
+        } else {
+            for k in 0..3 {
+                let v = self.coord(end[k], m.inch);
+                if m.axis_words[k].is_some() || v != self.coord(prev_point[k], m.inch) {
+                    words.set(XYZ[k], v, m.axis_words[k]);
+                }
+            }
+            if m.tcp {
+                let has = m.ijk_words.iter().any(Option::is_some);
+                if has || (0..3).any(|k| fv(end_axis[k]) != fv(self.out_vec[k])) {
+                    for k in 0..3 {
+                        words.set(IJK[k], fv(end_axis[k]), m.ijk_words[k]);
+                    }
+                }
+            }
+        }
+        if m.tcp {
+            self.out_vec = end_axis;
+        }
+        if (0..3).any(|k| self.coord(end[k], m.inch) != self.coord(g.end[k], m.inch)) {
+            self.moved = Some(end);
+        }
+        let on_line = self.pending.is_some_and(|p| p.file == m.file && p.line_start == m.line_start);
+        let replaced = self.consume_pending(m, Some(&last_text), on_line, words);
+        if m.feed_mode == crate::gcode::FeedMode::InverseTime && !replaced {
+            return Err("internal: the G93 block has no F word of its own".into());
+        }
+        let want = (FText::New(last_text.clone()), m.inch);
+        if !replaced && !self.cur_is(&want) {
+            words.set(b'F', last_text, None);
+            self.cur = Some(want);
+        }
         Ok(())
     }
 

@@ -2127,6 +2127,7 @@ impl<'a> Writer<'a> {
                 }
             }
             FeedEdit::Split(segs) => self.split(mi, j, m, segs),
+            FeedEdit::Corrected(_) => self.error_at_move(j, m, format!("motion {mi}: {}", super::CORRECTIONS_UNSUPPORTED)),
         }
     }
 

@@ -259,6 +259,65 @@ pub enum FeedEdit {
     /// Split the motion where the schedule changes: segments in order, each ending at a fraction
     /// of the motion's path length (increasing, the last 1.0) with its TCP feed [m/s].
     Split(Vec<FeedSegment>),
+    /// Replace the motion by straight moves (deflection compensation): segments in order, each
+    /// ending at a fraction of the motion's path length (increasing, the last 1.0) at the point
+    /// of the original path there (on the arc for circular motions), moved by its
+    /// [`TargetCorrection`], at its TCP feed [m/s]. The last segment ends at the motion's own
+    /// target, corrected. Circular motions become linear moves (the corrected points are not on
+    /// a circle). Corrections apply to the targets as read, before a placement edit.
+    Corrected(Vec<CorrectedSegment>),
+}
+
+/// A small rigid correction of a TCP target, expressed in the frame the motion's target is
+/// written in (the dialect's user / work-object / base frame as read, before any placement
+/// edit): the corrected pose is `p + translation`, orientation `rotation * R` (rotation about
+/// the TCP, axes of that frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TargetCorrection {
+    /// Translation [m].
+    pub translation: Vector3<f64>,
+    /// Rotation about the TCP.
+    pub rotation: nalgebra::UnitQuaternion<f64>,
+}
+
+impl TargetCorrection {
+    /// A pure translation [m].
+    pub fn translation(t: Vector3<f64>) -> Self {
+        TargetCorrection { translation: t, rotation: nalgebra::UnitQuaternion::identity() }
+    }
+
+    /// The corrected pose of `pose` (both in the target's frame).
+    pub fn apply(&self, pose: &Isometry3<f64>) -> Isometry3<f64> {
+        Isometry3::from_parts((pose.translation.vector + self.translation).into(), self.rotation * pose.rotation)
+    }
+}
+
+/// One segment of a corrected motion ([`FeedEdit::Corrected`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CorrectedSegment {
+    /// Path-length fraction of the original motion at which the segment ends (0 < f <= 1).
+    pub end_fraction: f64,
+    /// TCP feed [m/s].
+    pub feed: f64,
+    /// Correction of the segment's end point.
+    pub correction: TargetCorrection,
+}
+
+/// The error of a writer that does not take [`FeedEdit::Corrected`] yet.
+pub const CORRECTIONS_UNSUPPORTED: &str = "this dialect's writer does not write target corrections (compensated programs) yet: expected feed, placement and paging edits";
+
+/// Check a corrected motion's segments: fractions increasing in (0, 1], the last 1, feeds
+/// positive and finite, corrections finite.
+pub fn check_corrected_segments(segments: &[CorrectedSegment]) -> Result<(), String> {
+    let plain: Vec<FeedSegment> = segments.iter().map(|s| FeedSegment { end_fraction: s.end_fraction, feed: s.feed }).collect();
+    gcode_program::check_segments(&plain)?;
+    for s in segments {
+        let q = s.correction.rotation.coords;
+        if !(s.correction.translation.iter().all(|v| v.is_finite()) && q.iter().all(|v| v.is_finite())) {
+            return Err(format!("target correction at fraction {}: expected finite values", s.end_fraction));
+        }
+    }
+    Ok(())
 }
 
 /// One segment of a split motion.

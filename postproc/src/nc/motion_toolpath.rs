@@ -101,6 +101,22 @@ fn target_in_part(program: &NcProgram, t: &Target, frame: &FrameId, tool_frame: 
     }
 }
 
+/// The frame a motion's target is written in, in the part frame (what [`motions_to_toolpath`]
+/// maps the target through): the user / work-object frame of a pose target, the robot base of
+/// a joint target, the work offset of a tool-axis target. `None` for an index past the end.
+pub fn target_frame_in_part(program: &NcProgram, motion: usize, ctx: &ToolpathContext<'_>) -> Option<Frame> {
+    let m = program.motions.get(motion)?;
+    let to_part = ctx.part_in_base.inverse();
+    Some(match &m.target {
+        Target::Pose { .. } => to_part.compose(&frame_pose(program, &m.frame, ctx)),
+        Target::Joints(_) => to_part,
+        Target::ToolAxis { .. } => {
+            let reference = program.motions.first().map_or(FrameId::Base, |m| m.frame.clone());
+            tool_axis_frame(program, &m.frame, &reference).unwrap_or_else(|_| Frame::identity())
+        }
+    })
+}
+
 fn vertex(pose: &PartPose, feed: f64, kind: MotionKind, motion: usize, line: usize) -> PathVertex {
     let axis = Unit::new_normalize(-pose.r.column(2).into_owned());
     let tool_x = if pose.full { Some(Unit::new_normalize(pose.r.column(0).into_owned())) } else { None };

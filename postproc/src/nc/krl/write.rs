@@ -329,6 +329,7 @@ impl<'a> Writer<'a> {
         let segs: Vec<FeedSegment> = match e {
             FeedEdit::Set(v) => vec![FeedSegment { end_fraction: 1.0, feed: *v }],
             FeedEdit::Split(s) => s.clone(),
+            FeedEdit::Corrected(_) => return Err(crate::nc::CORRECTIONS_UNSUPPORTED.into()),
         };
         if segs.is_empty() {
             return Err("a split needs at least one segment".into());

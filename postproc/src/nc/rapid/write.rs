@@ -483,6 +483,7 @@ impl<'a> Writer<'a> {
             match e {
                 FeedEdit::Set(v) => self.set_feed(&s, *v),
                 FeedEdit::Split(segs) => self.split(i, &s, segs, transform),
+                FeedEdit::Corrected(_) => self.err_motion(i, crate::nc::CORRECTIONS_UNSUPPORTED.to_string()),
             }
         }
     }
@@ -625,6 +626,7 @@ fn check_edit(e: &FeedEdit) -> Result<(), String> {
     match e {
         FeedEdit::Set(v) if ok(*v) => Ok(()),
         FeedEdit::Set(v) => Err(format!("invalid feed {v} m/s: expected a positive finite speed")),
+        FeedEdit::Corrected(_) => Err(crate::nc::CORRECTIONS_UNSUPPORTED.into()),
         FeedEdit::Split(s) => {
             if s.is_empty() || s.len() > MAX_SEGMENTS {
                 return Err(format!("expected 1 to {MAX_SEGMENTS} segments, found {}", s.len()));
