@@ -788,6 +788,177 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 
+    /// Position of a target (in its own frame); `None` for joint targets.
+    fn target_position(t: &crate::nc::Target) -> Option<Vector3<f64>> {
+        match t {
+            crate::nc::Target::Pose { pose, .. } => Some(pose.translation.vector),
+            crate::nc::Target::ToolAxis { position, .. } => Some(*position),
+            crate::nc::Target::Joints(_) => None,
+        }
+    }
+
+    /// The point at path fraction `f` of a straight or circular (start, via, end) motion:
+    /// computed here from the three points, independently of the writers.
+    fn path_point(start: &Vector3<f64>, m: &crate::nc::Motion, f: f64) -> Vector3<f64> {
+        let end = target_position(&m.target).unwrap();
+        match &m.interpolation {
+            crate::nc::Interpolation::Circular { via } => {
+                let via = target_position(via).unwrap();
+                // Circumcentre of start, via, end.
+                let (a, b) = (via - start, end - start);
+                let n = a.cross(&b);
+                let c = start + (b.cross(&n) * a.norm_squared() + n.cross(&a) * b.norm_squared()) / (2.0 * n.norm_squared());
+                let (u, nz) = (start - c, n.normalize());
+                let angle = |p: &Vector3<f64>| {
+                    let d = p - c;
+                    d.dot(&nz.cross(&u)).atan2(d.dot(&u)).rem_euclid(std::f64::consts::TAU)
+                };
+                let sweep = angle(&end);
+                nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(nz), sweep * f) * u + c
+            }
+            crate::nc::Interpolation::Helical { centre, axis, sweep } => {
+                // Radius and height linear in the angle (the motion model's definition).
+                let a = axis.into_inner();
+                let radial = |p: &Vector3<f64>| (p - centre) - a * (p - centre).dot(&a);
+                let (us, ue) = (radial(start), radial(&end));
+                let (hs, he) = ((start - centre).dot(&a), (end - centre).dot(&a));
+                let r = us.norm() + (ue.norm() - us.norm()) * f;
+                centre + nalgebra::Rotation3::from_axis_angle(axis, sweep * f) * us.normalize() * r + a * (hs + (he - hs) * f)
+            }
+            _ => start + (end - start) * f,
+        }
+    }
+
+    fn lines(text: &str) -> Vec<&str> {
+        text.lines().collect()
+    }
+
+    /// A deterministic correction of 0.05 .. 0.3 mm per motion and segment.
+    fn correction(k: usize, j: usize) -> Vector3<f64> {
+        let t = (k * 7 + j * 3) as f64;
+        Vector3::new(0.1e-3 * t.sin(), 0.2e-3 * (1.3 * t).cos(), 0.05e-3 * (1.0 + (0.7 * t).sin()))
+    }
+
+    /// Rewrite `path` with every straight, circular and helical cutting motion corrected (segments
+    /// ending at 30 %, 70 % and 100 % of the path), re-parse it and check: the motions are the
+    /// original ones with each corrected motion replaced by three straight moves whose targets
+    /// are the original path's point there plus the correction (within `precision` [m]), at the
+    /// segments' feeds (within `feed_tolerance` relative); uncorrected targets unchanged; the
+    /// lines away from the corrected motions unchanged and in order.
+    fn check_corrected_round_trip(path: &Path, options: &NcOptions, precision: f64, feed_tolerance: f64) {
+        use crate::nc::{CorrectedSegment, Feed, Interpolation, TargetCorrection};
+        let p = crate::nc::registry::read_program(path, options).unwrap();
+        let name = path.display();
+        let cutting = |k: usize, m: &crate::nc::Motion| {
+            k > 0
+                && matches!(
+                    m.interpolation,
+                    Interpolation::Linear | Interpolation::Circular { .. } | Interpolation::Helical { .. }
+                )
+                && matches!(m.feed, Feed::Tcp(_))
+                && target_position(&m.target).is_some()
+                && target_position(&p.motions[k - 1].target).is_some()
+                && p.motions[k - 1].frame == m.frame
+        };
+        let mut edits = ProgramEdits::default();
+        for (k, m) in p.motions.iter().enumerate().filter(|(k, m)| cutting(*k, m)) {
+            let Feed::Tcp(v) = m.feed else { unreachable!() };
+            let segs = [0.3, 0.7, 1.0]
+                .iter()
+                .enumerate()
+                .map(|(j, &f)| CorrectedSegment {
+                    end_fraction: f,
+                    feed: v * (0.8 + 0.1 * j as f64),
+                    correction: TargetCorrection::translation(correction(k, j)),
+                })
+                .collect();
+            edits.feeds.insert(k, FeedEdit::Corrected(segs));
+        }
+        assert!(edits.feeds.len() >= 3, "{name}: {} corrected motions", edits.feeds.len());
+        let files = rewrite_program(&p, &edits, options).unwrap_or_else(|e| panic!("{name}: {e}"));
+        if std::env::var_os("ROBOMACH_SHOW_REWRITE").is_some() {
+            for f in &files {
+                eprintln!("==== {}\n{}", f.name, f.text);
+            }
+        }
+        let q = dialect_of(p.dialect).parse(files.clone(), options).unwrap_or_else(|e| panic!("{name}: re-parse: {e}"));
+        let added: usize = edits.feeds.len() * 2;
+        assert_eq!(q.motions.len(), p.motions.len() + added, "{name}");
+        let mut at = 0;
+        for (k, m) in p.motions.iter().enumerate() {
+            match edits.feeds.get(&k) {
+                Some(FeedEdit::Corrected(segs)) => {
+                    let start = target_position(&p.motions[k - 1].target).unwrap();
+                    for s in segs {
+                        let r = &q.motions[at];
+                        assert_eq!(r.interpolation, Interpolation::Linear, "{name}: motion {k} -> {at}");
+                        assert_eq!(r.frame, m.frame, "{name}: motion {k}");
+                        let want = path_point(&start, m, s.end_fraction) + s.correction.translation;
+                        let got = target_position(&r.target).unwrap();
+                        assert!(
+                            (got - want).norm() <= precision,
+                            "{name}: motion {k} at {}: {got:?} vs {want:?} ({:.2e} m)",
+                            s.end_fraction,
+                            (got - want).norm()
+                        );
+                        let Feed::Tcp(f) = r.feed else { panic!("{name}: motion {k}: {:?}", r.feed) };
+                        assert!((f - s.feed).abs() <= feed_tolerance * s.feed, "{name}: motion {k}: feed {f} vs {}", s.feed);
+                        at += 1;
+                    }
+                }
+                _ => {
+                    let r = &q.motions[at];
+                    let (a, b) = (target_position(&m.target), target_position(&r.target));
+                    match (a, b) {
+                        (Some(a), Some(b)) => assert!((a - b).norm() <= 1e-9, "{name}: motion {k}: {a:?} vs {b:?}"),
+                        _ => assert_eq!(m.target, r.target, "{name}: motion {k}"),
+                    }
+                    assert_eq!(m.feed, r.feed, "{name}: motion {k}");
+                    at += 1;
+                }
+            }
+        }
+        // Lines away from the corrected motions (their statements and targets, what stands
+        // between them and the motion before, and the next statement) are kept, in order.
+        for (fi, f) in p.files.iter().enumerate() {
+            let mut touched = std::collections::BTreeSet::new();
+            let line_of = |off: usize| f.text[..off.min(f.text.len())].matches('\n').count();
+            for &k in edits.feeds.keys() {
+                let m = &p.motions[k];
+                let mut spans = vec![m.statement];
+                spans.extend(m.target_span);
+                spans.extend(p.motions.get(k + 1).map(|n| n.statement));
+                for sp in spans.iter().filter(|sp| sp.file == fi) {
+                    touched.extend(line_of(sp.start)..=line_of(sp.end));
+                }
+                let prev = p.motions[k - 1].statement;
+                if prev.file == fi && m.statement.file == fi && prev.end <= m.statement.start {
+                    touched.extend(line_of(prev.end) + 1..line_of(m.statement.start));
+                }
+            }
+            let out = files.iter().find(|o| o.name == f.name).unwrap_or_else(|| panic!("{name}: {} not written", f.name));
+            let new = lines(&out.text);
+            let mut it = new.iter();
+            for (li, l) in lines(&f.text).iter().enumerate() {
+                if touched.contains(&li) {
+                    continue;
+                }
+                assert!(it.any(|n| n == l), "{name}: {}: line {} `{l}` is not kept in order", f.name, li + 1);
+            }
+        }
+    }
+
+    #[test]
+    fn corrected_cam_programs_reread_to_the_corrected_targets() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../samples");
+        let o = NcOptions::default();
+        // G-code: 3 decimals (0.5 um per axis, 0.87 um in 3D); F with 4 significant digits or more.
+        check_corrected_round_trip(&root.join("gcode/bracket-finish.nc"), &o, 0.9e-6, 1e-3);
+        check_corrected_round_trip(&root.join("gcode/impeller-5axis.nc"), &o, 0.9e-6, 1e-3);
+        // APT: the files 4 decimals (at least 3 for new numbers).
+        check_corrected_round_trip(&root.join("apt/bracket-5axis.cl"), &o, 0.9e-6, 1e-3);
+    }
+
     /// A job over one sample program in the GP225 cell (2 mm sampling).
     fn plan_job(dir: &Path, program: &Path) -> crate::job::Job {
         let toml = format!(

@@ -1393,9 +1393,6 @@ impl Writer<'_> {
         if m.word != Word::Goto {
             return Err("only GOTO motions can be corrected (not FROM or GODLTA)".into());
         }
-        if m.length <= 1e-12 {
-            return Err("a motion of zero length cannot be corrected along its path".into());
-        }
         let unit = if m.inch { INCH } else { MM };
         let prec = if m.inch { 4 } else { 3 };
         let r = self.transform.map_or_else(nalgebra::UnitQuaternion::identity, |t| t.rotation);
@@ -1974,6 +1971,7 @@ mod tests {
                         prop_assert!((tcp(&q.motions[j]) - v).abs() <= 1e-4 * v);
                         j += 1;
                     }
+                    Some(FeedEdit::Corrected(_)) => unreachable!("the strategy makes no target corrections"),
                     Some(FeedEdit::Split(s)) => {
                         let start = pos(&p.motions[i - 1]);
                         if a.interpolation == Interpolation::Linear {

@@ -62,7 +62,8 @@
 //!   the corrected points (the new blocks before the original block, which is the last one:
 //!   its axis words are rewritten, an arc's `G2|G3` becomes `G1` and its `I J K|R` words go).
 //!   Arcs become lines because the corrected points are not on a circle. Under G90 the next
-//!   uncorrected block gets the axis words whose modal value the correction moved. Errors:
+//!   uncorrected block gets the axis words whose modal value the correction moved (a block of
+//!   zero length, a reorientation, stays at the corrected point). Errors:
 //!   G91 (the increments of later blocks would carry the correction), rapid/home moves, an
 //!   uncorrected arc or split right after a corrected move (its start moved), an F word inside
 //!   the axis words of a corrected arc.
@@ -897,6 +898,17 @@ impl<'p> Writer<'p> {
         if g.arc.is_some() || edited {
             return Err("this arc or split move starts where the previous corrected move ends, not at its programmed start: expected it corrected too".into());
         }
+        if (g.end - g.start).norm() <= 1e-12 {
+            // A move of zero length (a reorientation) stays at the corrected point.
+            for k in 0..3 {
+                let v = self.coord(w[k], m.inch);
+                if m.axis_words[k].is_some() {
+                    words.set(XYZ[k], v, m.axis_words[k]);
+                }
+            }
+            self.moved = Some(w);
+            return Ok(());
+        }
         for k in 0..3 {
             let v = self.coord(g.end[k], m.inch);
             if m.axis_words[k].is_none() && v != self.coord(w[k], m.inch) {
@@ -930,9 +942,6 @@ impl<'p> Writer<'p> {
                 "the block starts or ends compensation (G40-G42, G43-G49) or is non-modal: expected a plain G1, G2 or G3 block"
                     .into(),
             );
-        }
-        if m.length <= 1e-12 {
-            return Err("a move of zero length cannot be corrected along its path".into());
         }
         let rot = self.transform(m.frame).map_or_else(UnitQuaternion::identity, |t| t.rotation);
         let point = |f: f64| match &g.arc {
@@ -2208,6 +2217,7 @@ mod tests {
                         prop_assert!((tcp(&q.motions[j]) - v).abs() <= 1e-4 * v);
                         j += 1;
                     }
+                    Some(FeedEdit::Corrected(_)) => unreachable!("the strategy makes no target corrections"),
                     Some(FeedEdit::Split(s)) => {
                         let start = pos(&p.motions[i - 1]);
                         let piece = &q.motions[j];

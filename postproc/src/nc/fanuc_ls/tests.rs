@@ -827,6 +827,7 @@ proptest! {
                     prop_assert_eq!(&a.target, &b.target);
                     prop_assert!((tcp(&b.feed) - (v * 1e3).round().max(1.0) * 1e-3).abs() < 1e-12);
                 }
+                Some(FeedEdit::Corrected(_)) => unreachable!("the strategy makes no target corrections"),
                 Some(FeedEdit::Split(s)) => {
                     shift += 1;
                     let b = &q.motions[i + shift];

@@ -886,6 +886,7 @@ proptest! {
                     prop_assert_eq!(&m.target, &q.motions[k].target);
                     k += 1;
                 }
+                Some(FeedEdit::Corrected(_)) => unreachable!("the strategy makes no target corrections"),
                 Some(FeedEdit::Split(s)) => {
                     for (sub, sg) in q.motions[k..k + s.len()].iter().zip(s) {
                         prop_assert!((tcp(sub) - sg.feed).abs() < 1e-9);

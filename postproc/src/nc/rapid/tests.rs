@@ -825,6 +825,7 @@ fn check_random_edits(name: &str, text: &str, eds: &[Ed]) -> Result<(), TestCase
                 }
                 j += 1;
             }
+            Some(FeedEdit::Corrected(_)) => unreachable!("the strategy makes no target corrections"),
             Some(FeedEdit::Split(segs)) => {
                 let a = pos_mm(&p.motions[i - 1]);
                 let b = pos_mm(m);
