@@ -843,9 +843,16 @@ mod tests {
     /// ending at 30 %, 70 % and 100 % of the path), re-parse it and check: the motions are the
     /// original ones with each corrected motion replaced by three straight moves whose targets
     /// are the original path's point there plus the correction (within `precision` [m]), at the
-    /// segments' feeds (within `feed_tolerance` relative); uncorrected targets unchanged; the
-    /// lines away from the corrected motions unchanged and in order.
-    fn check_corrected_round_trip(path: &Path, options: &NcOptions, precision: f64, feed_tolerance: f64) {
+    /// segments' feeds (within `feed_tolerance`: absolute [m/s], relative); uncorrected targets unchanged; the
+    /// lines away from the corrected motions unchanged and in order (after `normalize`: what
+    /// a dialect renumbers, e.g. INFORM C indices).
+    fn check_corrected_round_trip(
+        path: &Path,
+        options: &NcOptions,
+        precision: f64,
+        feed_tolerance: (f64, f64),
+        normalize: fn(&str) -> String,
+    ) {
         use crate::nc::{CorrectedSegment, Feed, Interpolation, TargetCorrection};
         let p = crate::nc::registry::read_program(path, options).unwrap();
         let name = path.display();
@@ -902,7 +909,11 @@ mod tests {
                             (got - want).norm()
                         );
                         let Feed::Tcp(f) = r.feed else { panic!("{name}: motion {k}: {:?}", r.feed) };
-                        assert!((f - s.feed).abs() <= feed_tolerance * s.feed, "{name}: motion {k}: feed {f} vs {}", s.feed);
+                        assert!(
+                            (f - s.feed).abs() <= feed_tolerance.0 + feed_tolerance.1 * s.feed,
+                            "{name}: motion {k}: feed {f} vs {}",
+                            s.feed
+                        );
                         at += 1;
                     }
                 }
@@ -937,15 +948,40 @@ mod tests {
                 }
             }
             let out = files.iter().find(|o| o.name == f.name).unwrap_or_else(|| panic!("{name}: {} not written", f.name));
-            let new = lines(&out.text);
+            let new: Vec<String> = lines(&out.text).into_iter().map(normalize).collect();
             let mut it = new.iter();
             for (li, l) in lines(&f.text).iter().enumerate() {
                 if touched.contains(&li) {
                     continue;
                 }
-                assert!(it.any(|n| n == l), "{name}: {}: line {} `{l}` is not kept in order", f.name, li + 1);
+                let l = normalize(l);
+                assert!(it.any(|n| *n == l), "{name}: {}: line {} `{l}` is not kept in order", f.name, li + 1);
             }
         }
+    }
+
+    fn same(l: &str) -> String {
+        l.to_owned()
+    }
+
+    /// INFORM renumbers every C index and the `///NPOS` count when points are added.
+    fn inform_numbering(l: &str) -> String {
+        if l.starts_with("///NPOS") {
+            return "///NPOS".into();
+        }
+        let b = l.as_bytes();
+        let mut out = String::with_capacity(l.len());
+        let mut i = 0;
+        while i < b.len() {
+            if b[i] == b'C' && b.len() >= i + 6 && b[i + 1..i + 6].iter().all(u8::is_ascii_digit) {
+                out.push_str("C#");
+                i += 6;
+            } else {
+                out.push(b[i] as char);
+                i += 1;
+            }
+        }
+        out
     }
 
     #[test]
@@ -953,10 +989,20 @@ mod tests {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../samples");
         let o = NcOptions::default();
         // G-code: 3 decimals (0.5 um per axis, 0.87 um in 3D); F with 4 significant digits or more.
-        check_corrected_round_trip(&root.join("gcode/bracket-finish.nc"), &o, 0.9e-6, 1e-3);
-        check_corrected_round_trip(&root.join("gcode/impeller-5axis.nc"), &o, 0.9e-6, 1e-3);
+        check_corrected_round_trip(&root.join("gcode/bracket-finish.nc"), &o, 0.9e-6, (0.0, 1e-3), same);
+        check_corrected_round_trip(&root.join("gcode/impeller-5axis.nc"), &o, 0.9e-6, (0.0, 1e-3), same);
         // APT: the files 4 decimals (at least 3 for new numbers).
-        check_corrected_round_trip(&root.join("apt/bracket-5axis.cl"), &o, 0.9e-6, 1e-3);
+        check_corrected_round_trip(&root.join("apt/bracket-5axis.cl"), &o, 0.9e-6, (0.0, 1e-3), same);
+    }
+
+    #[test]
+    fn corrected_robot_programs_reread_to_the_corrected_targets() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../samples");
+        let o = NcOptions::default();
+        // INFORM: 3 decimals (mm); V= in mm/s with one decimal (0.05 mm/s).
+        for f in ["inform/POCKET.JBI", "inform/FACE.JBI"] {
+            check_corrected_round_trip(&root.join(f), &o, 0.9e-6, (0.05e-3 + 1e-9, 0.0), inform_numbering);
+        }
     }
 
     /// A job over one sample program in the GP225 cell (2 mm sampling).

@@ -94,6 +94,12 @@
 //!   Every C index of the job is renumbered in `//POS` order so that the indices stay sequential
 //!   (new points sit just before the point of the split move, under the same pseudo-instructions)
 //!   and `///NPOS` gets the new C count. MOVS and MOVJ cannot be split (error).
+//! - [`FeedEdit::Corrected`] (compensation): a new C point at every corrected segment end (the
+//!   path point as for a split, moved by the correction in the job's frame); the segments but
+//!   the last get new `MOVL` moves before the original one (options as for a split), and the
+//!   original move goes to the last new point at the last feed (a `MOVC` becomes `MOVL`: the
+//!   corrected points are not on a circle, so every move of a MOVC run must be corrected). The
+//!   original C points stay in `//POS`. PULSE positions, MOVS and station axes are errors.
 //! - [`PlacementEdit`]: user frames live in the controller (teaching them with `MFRAME` needs
 //!   three taught points), so for a job whose positions are in a user frame (`///USER n` with
 //!   `///POSTYPE USER`, or `UF#(n)` on a move) the writer leaves its targets unchanged and adds a
@@ -122,14 +128,14 @@
 
 use super::text_edit::{TextEdit, apply_edits, line_end_of};
 use super::{
-    ArmConfiguration, DialectKind, Feed, FeedEdit, FeedSegment, FrameId, InformSpeedUnit, Interpolation, Motion, NcDialect,
-    NcOptions, NcProgram, PlacementEdit, ProgramEdits, SourceFile, SourceSpan, Target,
+    ArmConfiguration, CorrectedSegment, DialectKind, Feed, FeedEdit, FeedSegment, FrameId, InformSpeedUnit, Interpolation,
+    Motion, NcDialect, NcOptions, NcProgram, PlacementEdit, ProgramEdits, SourceFile, SourceSpan, Target,
 };
 use crate::diagnostics::{Diagnostic, Diagnostics, Severity};
 use nalgebra::{Isometry3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
 use robomach::deviation::Configuration;
 use robomach::robot::Joints;
-use std::collections::{BTreeMap, HashMap, HashSet};
+use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
 use std::fmt::Write as _;
 
 /// The Yaskawa INFORM dialect.
@@ -2032,6 +2038,10 @@ struct JobPlan {
     new_stmts: BTreeMap<u32, Vec<NewStmt>>,
     speed: BTreeMap<u32, f64>,
     transform: Option<Isometry3<f64>>,
+    /// Corrected moves: the new point (id) each one goes to instead of its own.
+    retarget: BTreeMap<u32, usize>,
+    /// Corrected MOVC moves, written as MOVL.
+    as_linear: BTreeSet<u32>,
 }
 
 struct Writer<'a> {
@@ -2042,12 +2052,14 @@ struct Writer<'a> {
     plans: Vec<JobPlan>,
     next_id: usize,
     extra: Vec<SourceFile>,
+    /// Moves (job, move) with a [`FeedEdit::Corrected`] edit.
+    corrected: HashSet<(u32, u32)>,
 }
 
 impl<'a> Writer<'a> {
     fn new(files: &'a [SourceFile], model: &'a Model, opts: &'a NcOptions) -> Self {
         let plans = model.jobs.iter().map(|_| JobPlan::default()).collect();
-        Writer { files, model, opts, errors: Vec::new(), plans, next_id: 0, extra: Vec::new() }
+        Writer { files, model, opts, errors: Vec::new(), plans, next_id: 0, extra: Vec::new(), corrected: HashSet::new() }
     }
 
     fn error_general(&mut self, msg: String) {
@@ -2076,6 +2088,11 @@ impl<'a> Writer<'a> {
 
     fn feed_edits(&mut self, feeds: &BTreeMap<usize, FeedEdit>) {
         let mut seen: HashMap<(u32, u32), usize> = HashMap::new();
+        self.corrected = feeds
+            .iter()
+            .filter(|(_, e)| matches!(e, FeedEdit::Corrected(_)))
+            .filter_map(|(mi, _)| self.model.order.get(*mi).copied())
+            .collect();
         for (&mi, edit) in feeds {
             let Some(&(j, m)) = self.model.order.get(mi) else {
                 self.error_general(format!("feed edit for motion {mi}: the program has {} motions", self.model.order.len()));
@@ -2084,7 +2101,7 @@ impl<'a> Writer<'a> {
             if let Some(&first) = seen.get(&(j, m)) {
                 let same_edit = feeds.get(&first) == Some(edit);
                 let start = |i: usize| i.checked_sub(1).and_then(|k| self.model.motion(k, self.opts)).map(|x| x.target);
-                let same_start = !matches!(edit, FeedEdit::Split(_)) || start(first) == start(mi);
+                let same_start = !matches!(edit, FeedEdit::Split(_) | FeedEdit::Corrected(_)) || start(first) == start(mi);
                 if !same_edit || !same_start {
                     self.error_at_move(
                         j,
@@ -2127,7 +2144,7 @@ impl<'a> Writer<'a> {
                 }
             }
             FeedEdit::Split(segs) => self.split(mi, j, m, segs),
-            FeedEdit::Corrected(_) => self.error_at_move(j, m, format!("motion {mi}: {}", super::CORRECTIONS_UNSUPPORTED)),
+            FeedEdit::Corrected(segs) => self.corrected(mi, j, m, segs),
         }
     }
 
@@ -2227,6 +2244,93 @@ impl<'a> Writer<'a> {
         }
         if let Some(plan) = self.plans.get_mut(j as usize) {
             plan.speed.insert(m, final_value);
+        }
+    }
+
+    /// [`FeedEdit::Corrected`]: new C points at the corrected segment ends (module doc).
+    fn corrected(&mut self, mi: usize, j: u32, m: u32, segs: &[CorrectedSegment]) {
+        let fail = |w: &mut Self, msg: String| w.error_at_move(j, m, format!("corrected motion {mi}: {msg}"));
+        if let Err(e) = super::check_corrected_segments(segs) {
+            return fail(self, e);
+        }
+        let model = self.model;
+        let Some(job) = model.jobs.get(j as usize) else { return };
+        let Some(mv) = job.moves.get(m as usize) else { return };
+        if mv.op == Op::S {
+            return fail(self, "MOVS (spline) cannot be corrected: new points would change the spline".into());
+        }
+        if mv.ext_axes {
+            return fail(self, "moves with base/station axis positions cannot be corrected".into());
+        }
+        let (Some(prev), Some(cur)) = (mi.checked_sub(1).and_then(|k| model.motion(k, self.opts)), model.motion(mi, self.opts))
+        else {
+            return fail(self, "the first motion has no start point".into());
+        };
+        let (Target::Pose { pose: a, .. }, Target::Pose { pose: b, .. }) = (&prev.target, &cur.target) else {
+            return fail(self, "expected Cartesian (RECTAN) start and end positions: PULSE positions are not corrected (that needs inverse kinematics)".into());
+        };
+        if prev.frame != cur.frame {
+            return fail(self, "the motion starts in another frame than it ends: expected both ends in one frame".into());
+        }
+        let arc = match mv.run {
+            Some((r, pos)) => {
+                let run = job.runs.get(r as usize).map_or(&[][..], |v| v.as_slice());
+                if run.iter().any(|&k| !self.corrected.contains(&(j, k))) {
+                    return fail(
+                        self,
+                        "a MOVC run is corrected as straight moves: expected every move of the run corrected".into(),
+                    );
+                }
+                if pos == 0 {
+                    None
+                } else {
+                    let pts: Vec<Isometry3<f64>> = run
+                        .iter()
+                        .filter_map(|&k| job.moves.get(k as usize)?.point)
+                        .filter_map(|pi| job.points.get(pi as usize))
+                        .map(|p| pose_of(&p.v))
+                        .collect();
+                    let Some((circle, sweep)) = arc_segment(&pts, pos as usize) else {
+                        return fail(self, "the arc's points are collinear".into());
+                    };
+                    Some((circle, sweep))
+                }
+            }
+            None => None,
+        };
+        let mut poses = Vec::with_capacity(segs.len());
+        for s in segs {
+            let f = s.end_fraction.min(1.0);
+            let pose = match &arc {
+                Some((circle, sweep)) => arc_pose(circle, *sweep, a, b, f),
+                None => {
+                    let Some(q) = a.rotation.try_slerp(&b.rotation, f, 1e-9) else {
+                        return fail(
+                            self,
+                            "the orientations at start and end are 180 degrees apart: the interpolation is not unique".into(),
+                        );
+                    };
+                    Isometry3::from_parts(Translation3::from(a.translation.vector.lerp(&b.translation.vector, f)), q)
+                }
+            };
+            poses.push((s.correction.apply(&pose), self.unit_value(s.feed)));
+        }
+        let Some(pi) = mv.point else { return };
+        let n = poses.len();
+        for (k, (pose, speed)) in poses.into_iter().enumerate() {
+            let id = self.next_id;
+            self.next_id += 1;
+            let Some(plan) = self.plans.get_mut(j as usize) else { return };
+            plan.new_points.entry(pi).or_default().push(NewPoint { id, pose });
+            if k + 1 < n {
+                plan.new_stmts.entry(mv.stmt).or_default().push(NewStmt { op: Op::L, id, speed, like_move: m });
+            } else {
+                plan.retarget.insert(m, id);
+                if mv.op == Op::C {
+                    plan.as_linear.insert(m);
+                }
+                plan.speed.insert(m, speed);
+            }
         }
     }
 
@@ -2364,10 +2468,17 @@ impl<'a> Writer<'a> {
                     edits.push(TextEdit { span: span(p.label), text: format!("{n:0w$}") });
                 }
             }
-            for mv in &job.moves {
+            for (mi, mv) in job.moves.iter().enumerate() {
                 let Some(pi) = mv.point else { continue };
                 let (Some(&n), Some(p)) = (new_num.get(pi as usize), job.points.get(pi as usize)) else { continue };
-                if n != p.number {
+                let n = plan.retarget.get(&(mi as u32)).and_then(|id| id_num.get(id)).copied().unwrap_or(n);
+                if plan.as_linear.contains(&(mi as u32))
+                    && let Some(st) = job.stmts.get(mv.stmt as usize)
+                {
+                    let op = Bytes::new(st.content.s(), st.content.s() + 4);
+                    edits.push(TextEdit { span: span(op), text: Op::L.word().to_owned() });
+                }
+                if n != p.number || plan.retarget.contains_key(&(mi as u32)) {
                     let w = (mv.digits.e() - mv.digits.s()).max(5);
                     edits.push(TextEdit { span: span(mv.digits), text: format!("{n:0w$}") });
                 }
