@@ -984,6 +984,18 @@ mod tests {
         out
     }
 
+    /// Fanuc renumbers the statements after an insertion and updates the /ATTR sizes.
+    fn fanuc_numbering(l: &str) -> String {
+        let t = l.trim_start();
+        if ["LINE_COUNT", "PROG_SIZE", "MEMORY_SIZE"].iter().any(|k| t.starts_with(k)) {
+            return String::new();
+        }
+        match t.split_once(':') {
+            Some((n, rest)) if !n.is_empty() && n.bytes().all(|c| c.is_ascii_digit()) => format!("#:{rest}"),
+            _ => l.to_owned(),
+        }
+    }
+
     #[test]
     fn corrected_cam_programs_reread_to_the_corrected_targets() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../samples");
@@ -1002,6 +1014,10 @@ mod tests {
         // INFORM: 3 decimals (mm); V= in mm/s with one decimal (0.05 mm/s).
         for f in ["inform/POCKET.JBI", "inform/FACE.JBI"] {
             check_corrected_round_trip(&root.join(f), &o, 0.9e-6, (0.05e-3 + 1e-9, 0.0), inform_numbering);
+        }
+        // Fanuc: 3 decimals; mm/sec as integers (0.5 mm/s) unless the file writes decimals.
+        for f in ["fanuc/POCKET_FINISH.LS", "fanuc/FACE_WORLD.LS"] {
+            check_corrected_round_trip(&root.join(f), &o, 0.9e-6, (0.5e-3 + 1e-9, 0.0), fanuc_numbering);
         }
     }
 

@@ -63,6 +63,11 @@
 //!   `LINE_COUNT` is updated; existing `P[]` numbers are never changed. Circular splits are exact:
 //!   each sub-arc gets a via at its middle; the original via entry takes the last sub-arc's via
 //!   when no other statement uses it.
+//! - Corrected motions (compensation, `FeedEdit::Corrected`): a new `P[]` (like a split's) at
+//!   every corrected segment end; `L` lines to all but the last are inserted before the motion,
+//!   whose own line goes to the last one with the last feed (its own termination kept). A `C`
+//!   statement becomes one `L` line (the corrected points are not on a circle). J motions, joint
+//!   positions and `PR[]` targets are errors.
 //! - Placement: a user frame `n` is written as `PR[k]=LPOS-LPOS`, `PR[k,1..6]=x,y,z,w,p,r` and
 //!   `UFRAME[n]=PR[k]` inserted before the first statement that uses frame `n`, with `k` from
 //!   [`NcOptions::fanuc_frame_register`] (required: position registers are global); a frame the
@@ -82,8 +87,8 @@
 
 use super::text_edit::{TextEdit, apply_edits, line_end_of};
 use super::{
-    ArmConfiguration, DialectKind, Feed, FeedEdit, FeedSegment, FrameDefinition, FrameId, Interpolation, Motion, NcDialect,
-    NcOptions, NcProgram, PlacementEdit, ProgramEdits, SourceFile, SourceSpan, Target,
+    ArmConfiguration, CorrectedSegment, DialectKind, Feed, FeedEdit, FeedSegment, FrameDefinition, FrameId, Interpolation,
+    Motion, NcDialect, NcOptions, NcProgram, PlacementEdit, ProgramEdits, SourceFile, SourceSpan, Target,
 };
 use crate::diagnostics::{Diagnostic, Diagnostics, Severity};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -2022,7 +2027,7 @@ impl Writer<'_> {
                 );
                 continue;
             }
-            if matches!(edit, FeedEdit::Split(_)) && uses.len() > 1 {
+            if matches!(edit, FeedEdit::Split(_) | FeedEdit::Corrected(_)) && uses.len() > 1 {
                 let a = self.a;
                 let start_of = |u: usize| a.exec[u].prev.map(|p| (&a.motions[p].target, &a.motions[p].frame));
                 if uses.iter().any(|&u| start_of(u) != start_of(uses[0])) {
@@ -2038,11 +2043,7 @@ impl Writer<'_> {
             match edit {
                 FeedEdit::Set(v) => self.set_feed(e, *v),
                 FeedEdit::Split(segs) => self.split(e, segs),
-                FeedEdit::Corrected(_) => {
-                    let Some((fi, l, _)) = self.motion_stmt(e) else { continue };
-                    let at = l.start;
-                    self.err_at(fi, at, super::CORRECTIONS_UNSUPPORTED);
-                }
+                FeedEdit::Corrected(segs) => self.corrected(e, segs),
             }
         }
     }
@@ -2264,6 +2265,119 @@ impl Writer<'_> {
                 self.plans[fi].inserts.entry(li).or_default().extend(lines);
                 self.set_feed(e, last_feed);
             }
+        }
+    }
+
+    /// [`FeedEdit::Corrected`]: new `P[]` at the corrected segment ends, `L` lines to them
+    /// before the statement, which goes to the last one (a `C` statement becomes one `L` line).
+    fn corrected(&mut self, e: usize, segs: &[CorrectedSegment]) {
+        let Some((fi, l, m)) = self.motion_stmt(e) else { return };
+        let l = *l;
+        if let Err(msg) = super::check_corrected_segments(segs) {
+            self.err_at(fi, l.start, format!("corrected motion {e}: {msg}"));
+            return;
+        }
+        if segs.len() > MAX_SEGMENTS {
+            self.err_at(
+                fi,
+                l.start,
+                format!("corrected motion {e} has {} segments: expected at most {MAX_SEGMENTS}", segs.len()),
+            );
+            return;
+        }
+        if m.kind == MoveKind::J {
+            self.err_at(fi, l.start, "a joint motion cannot be corrected along a path: expected an L or C motion");
+            return;
+        }
+        if segs.iter().any(|s| !self.check_feed(fi, l.start, s.feed)) {
+            return;
+        }
+        let motion = &self.a.motions[e];
+        let Target::Pose { pose: end_pose, .. } = motion.target else {
+            self.err_at(
+                fi,
+                m.target.span.0,
+                "the motion's target is a joint position: expected a Cartesian position to correct (joint positions need inverse kinematics)",
+            );
+            return;
+        };
+        let start = self.a.exec[e].prev.and_then(|p| self.a.motions.get(p)).and_then(|pm| match pm.target {
+            Target::Pose { pose, .. } if pm.frame == motion.frame => Some(pose),
+            _ => None,
+        });
+        let Some(start_pose) = start else {
+            self.err_at(
+                fi,
+                l.start,
+                "the start of this motion is not a known Cartesian position in the same frame: it cannot be corrected",
+            );
+            return;
+        };
+        let PosRefKind::P(end_n) = m.target.kind else {
+            self.err_at(fi, m.target.span.0, "the target is a position register: expected a P[] position to correct");
+            return;
+        };
+        let Some(end_entry) = self.a.ls[fi].entry(end_n).copied() else { return };
+        if end_entry.extra {
+            self.err_at(fi, end_entry.start, "positions with extended axes cannot be corrected: not supported");
+            return;
+        }
+        let end_vals = self.cart_values(fi, end_n).unwrap_or([0.0; 6]);
+        let arc = match (m.kind, &motion.interpolation) {
+            (MoveKind::C, Interpolation::Circular { via }) => {
+                let Target::Pose { pose: via_pose, .. } = **via else {
+                    self.err_at(fi, l.start, "the via point is a joint position: a circular motion with it cannot be corrected");
+                    return;
+                };
+                let Some(arc) = Arc3::through(&start_pose, &via_pose, &end_pose) else {
+                    self.err_at(fi, l.start, "circular motion through three collinear points: it cannot be corrected");
+                    return;
+                };
+                Some(arc)
+            }
+            _ => None,
+        };
+        let mut numbers = Vec::with_capacity(segs.len());
+        for s in segs {
+            let f = s.end_fraction.min(1.0);
+            let pose = match &arc {
+                Some(arc) => arc.pose_at(&start_pose, &end_pose, f),
+                None => interpolate_line(&start_pose, &end_pose, f),
+            };
+            let n = self.new_p(fi);
+            let vals = xyzwpr_from_pose(&s.correction.apply(&pose), Some(&end_vals));
+            let entry = self.entry_copy(fi, &end_entry, n, &vals);
+            self.plans[fi].new_entries.push_str(&entry);
+            numbers.push(n);
+        }
+        let text = self.text(fi).to_owned();
+        let mut lines = Vec::new();
+        for (s, &n) in segs.iter().zip(&numbers).take(segs.len() - 1) {
+            let body = if m.kind == MoveKind::C {
+                let (sp, st) = self.speed_text(fi, &m, s.feed);
+                format!("L P[{n}] {st}{}", self.tail_after_speed(fi, &l, &m, sp.1))
+            } else {
+                self.motion_body(fi, &l, &m, n, s.feed)
+            };
+            lines.push(NewLine::Single(body));
+        }
+        let li = self.a.exec[e].line;
+        self.plans[fi].inserts.entry(li).or_default().extend(lines);
+        let last = numbers[numbers.len() - 1];
+        let last_feed = segs[segs.len() - 1].feed;
+        if m.kind == MoveKind::C {
+            let (sp, st) = self.speed_text(fi, &m, last_feed);
+            let body = format!("L P[{last}] {st}{}", &text[sp.1..=l.semicolon]);
+            self.plans[fi].edits.push(TextEdit {
+                span: SourceSpan { file: fi, start: l.colon + 1, end: l.semicolon + 1, line: l.line_no },
+                text: body,
+            });
+        } else {
+            self.plans[fi].edits.push(TextEdit {
+                span: SourceSpan { file: fi, start: m.target.span.0, end: m.target.span.1, line: l.line_no },
+                text: format!("P[{last}]"),
+            });
+            self.set_feed(e, last_feed);
         }
     }
 
