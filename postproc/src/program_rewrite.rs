@@ -853,9 +853,19 @@ mod tests {
         feed_tolerance: (f64, f64),
         normalize: fn(&str) -> String,
     ) {
-        use crate::nc::{CorrectedSegment, Feed, Interpolation, TargetCorrection};
         let p = crate::nc::registry::read_program(path, options).unwrap();
-        let name = path.display();
+        check_corrected_program(&p, &path.display().to_string(), options, precision, feed_tolerance, normalize);
+    }
+
+    fn check_corrected_program(
+        p: &NcProgram,
+        name: &str,
+        options: &NcOptions,
+        precision: f64,
+        feed_tolerance: (f64, f64),
+        normalize: fn(&str) -> String,
+    ) {
+        use crate::nc::{CorrectedSegment, Feed, Interpolation, TargetCorrection};
         let cutting = |k: usize, m: &crate::nc::Motion| {
             k > 0
                 && matches!(
@@ -882,7 +892,7 @@ mod tests {
             edits.feeds.insert(k, FeedEdit::Corrected(segs));
         }
         assert!(edits.feeds.len() >= 3, "{name}: {} corrected motions", edits.feeds.len());
-        let files = rewrite_program(&p, &edits, options).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let files = rewrite_program(p, &edits, options).unwrap_or_else(|e| panic!("{name}: {e}"));
         if std::env::var_os("ROBOMACH_SHOW_REWRITE").is_some() {
             for f in &files {
                 eprintln!("==== {}\n{}", f.name, f.text);
@@ -1015,6 +1025,14 @@ mod tests {
         for f in ["inform/POCKET.JBI", "inform/FACE.JBI"] {
             check_corrected_round_trip(&root.join(f), &o, 0.9e-6, (0.05e-3 + 1e-9, 0.0), inform_numbering);
         }
+        // KRL: 3 decimals; $VEL.CP in m/s with the site's decimals (new values: 6 significant).
+        check_corrected_round_trip(&root.join("krl/POCKET_MILL.src"), &o, 0.9e-6, (1e-6, 1e-3), same);
+        let krl = |n: &str| {
+            let path = root.join("krl").join(n);
+            crate::nc::SourceFile { name: n.into(), text: std::fs::read_to_string(&path).unwrap(), path: Some(path) }
+        };
+        let face = crate::nc::krl::Krl.parse(vec![krl("FACE_ILF.src"), krl("FACE_ILF.dat"), krl("$config.dat")], &o).unwrap();
+        check_corrected_program(&face, "FACE_ILF", &o, 0.9e-6, (1e-6, 1e-3), same);
         // Fanuc: 3 decimals; mm/sec as integers (0.5 mm/s) unless the file writes decimals.
         for f in ["fanuc/POCKET_FINISH.LS", "fanuc/FACE_WORLD.LS"] {
             check_corrected_round_trip(&root.join(f), &o, 0.9e-6, (0.5e-3 + 1e-9, 0.0), fanuc_numbering);

@@ -95,6 +95,12 @@
 //!   (which must be Cartesian, in the same frame or in frames the program defines, with the same
 //!   tool). Generated coordinates keep the decimals of the motion's target, at least 3 (mm) and 4
 //!   (degrees). With a re-placement, points generated for motions in the robot base are moved too.
+//! - [`FeedEdit::Corrected`] (compensation): inline `LIN {..} C_DIS` lines to the corrected
+//!   segment ends (the path point as for a split, moved by the correction in the motion's base
+//!   frame), with `$VEL.CP=` lines as above; the statement itself is rewritten up to its end
+//!   target as `LIN {corrected end}` (its approximation kept; a `CIRC aux, end` becomes a `LIN`:
+//!   the corrected points are not on a circle). `.dat` points stay as they are (an inline-form
+//!   fold's header still names them). PTP motions, axis targets and `CIRC` with `CA` are errors.
 //! - Placement ([`PlacementEdit`]), with D = new * old^-1: every frame aggregate the program
 //!   defines (`$BASE={...}`, `BASE_DATA[n]={...}`) gets D * value, component values replaced in
 //!   place; after each statement selecting a controller base frame (`$BASE=BASE_DATA[n]`,

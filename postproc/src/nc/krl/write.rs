@@ -104,8 +104,11 @@ struct Plan {
     speeds: Vec<f64>,
     /// Text of the inserted sub-motions (all but the last).
     lines: Vec<String>,
-    /// New aux point of the statement (split CIRC).
+    /// New aux point of the statement (split CIRC), or the corrected statement's new text up
+    /// to its end target.
     aux: Option<(SourceSpan, String)>,
+    /// Aggregates inside `aux`'s span (not to be edited again by a placement).
+    rewritten: Vec<SourceSpan>,
 }
 
 fn same(a: f64, b: f64) -> bool {
@@ -303,6 +306,7 @@ impl<'a> Writer<'a> {
                     if let Some((span, t)) = &plan.aux {
                         self.replace(*span, t.clone());
                         self.replaced_aux.push((span.file, span.start));
+                        self.replaced_aux.extend(plan.rewritten.iter().map(|s| (s.file, s.start)));
                     }
                     // restore after the edited motion
                     let orig = Speed::Orig(site.unwrap_or(usize::MAX));
@@ -329,7 +333,7 @@ impl<'a> Writer<'a> {
         let segs: Vec<FeedSegment> = match e {
             FeedEdit::Set(v) => vec![FeedSegment { end_fraction: 1.0, feed: *v }],
             FeedEdit::Split(s) => s.clone(),
-            FeedEdit::Corrected(_) => return Err(crate::nc::CORRECTIONS_UNSUPPORTED.into()),
+            FeedEdit::Corrected(s) => return self.plan_corrected(i, s),
         };
         if segs.is_empty() {
             return Err("a split needs at least one segment".into());
@@ -352,11 +356,99 @@ impl<'a> Writer<'a> {
         }
         let speeds: Vec<f64> = segs.iter().map(|s| s.feed).collect();
         if segs.len() == 1 {
-            return Ok(Plan { speeds, lines: Vec::new(), aux: None });
+            return Ok(Plan { speeds, lines: Vec::new(), aux: None, rewritten: Vec::new() });
         }
         let fractions: Vec<f64> = segs[..segs.len() - 1].iter().map(|s| s.end_fraction).collect();
         let (lines, aux) = self.split_geometry(i, &fractions)?;
-        Ok(Plan { speeds, lines, aux })
+        Ok(Plan { speeds, lines, aux, rewritten: Vec::new() })
+    }
+
+    /// `FeedEdit::Corrected`: `LIN` lines to the corrected segment ends, and the statement
+    /// itself rewritten up to its end target as `LIN <corrected end>` (a CIRC becomes a LIN).
+    fn plan_corrected(&self, i: usize, segs: &[crate::nc::CorrectedSegment]) -> Result<Plan, String> {
+        crate::nc::check_corrected_segments(segs)?;
+        if segs.len() > MAX_SEGMENTS {
+            return Err(format!("more than {MAX_SEGMENTS} segments"));
+        }
+        let m = &self.motions[i];
+        let x = &self.a.extra[i];
+        let Target::Pose { pose: end, .. } = &m.target else {
+            return Err(
+                "the target is an axis position: expected a Cartesian target to correct (axis targets need inverse kinematics)"
+                    .into(),
+            );
+        };
+        let (start, prev_i) = self.start_pose(i)?;
+        let end_c = comps_at(self.files, x.target_agg).ok_or("the target aggregate cannot be read")?;
+        let start_c = self.a.extra.get(prev_i).and_then(|px| comps_at(self.files, px.target_agg));
+        let style = Style::of(self.files, x.target_agg, &end_c);
+        let text = self.text(x.file());
+        let st = m.statement;
+        let kw = &text[st.start..st.start + kw_len(&text[st.start..st.end])];
+        let lower = kw.bytes().any(|c| c.is_ascii_lowercase());
+        let (lin, approx) = if lower { ("lin", "c_dis") } else { ("LIN", "C_DIS") };
+        let ext = |f: f64| -> [Option<f64>; 6] {
+            std::array::from_fn(|k| {
+                let bit = 1u32 << (8 + k);
+                if end_c.have & bit == 0 {
+                    return None;
+                }
+                let e1 = end_c.v[8 + k];
+                Some(match start_c {
+                    Some(sc) if sc.have & bit != 0 => sc.v[8 + k] + (e1 - sc.v[8 + k]) * f,
+                    _ => e1,
+                })
+            })
+        };
+        let (q0, q1) = (start.rotation, end.rotation);
+        let d = if m.frame == FrameId::Base { self.moved.unwrap_or_else(Isometry3::identity) } else { Isometry3::identity() };
+        // The end target expression in the statement.
+        let expr_start = match x.kind {
+            MoveKind::Lin => skip_blanks(text, st.start + kw.len(), st.end),
+            MoveKind::Circ => {
+                let via = x.via_expr().ok_or("the auxiliary point of the statement is not known")?;
+                let comma = skip_blanks(text, via.end, st.end);
+                if text.as_bytes().get(comma) != Some(&b',') {
+                    return Err("expected `,` after the auxiliary point".into());
+                }
+                skip_blanks(text, comma + 1, st.end)
+            }
+            MoveKind::Ptp => return Err("a PTP motion cannot be corrected (no TCP path)".into()),
+        };
+        let expr_end = expr_end(text, expr_start, st.end);
+        if text[expr_end..st.end].trim_start().starts_with(',') {
+            return Err("a CIRC with a circular angle (CA) cannot be corrected: expected CIRC aux, end".into());
+        }
+        let pose_at: Box<dyn Fn(f64) -> Isometry3<f64> + '_> = match x.kind {
+            MoveKind::Circ => {
+                let Interpolation::Circular { via } = &m.interpolation else { return Err("not a circular motion".into()) };
+                let Target::Pose { pose: via, .. } = via.as_ref() else {
+                    return Err("the auxiliary point is not Cartesian".into());
+                };
+                let arc = Arc::through(&start.translation.vector, &via.translation.vector, &end.translation.vector)
+                    .ok_or("start, auxiliary and end point are collinear: the circle is not defined")?;
+                Box::new(move |f| Isometry3::from_parts(Translation3::from(arc.at(f)), slerp(&q0, &q1, f)))
+            }
+            _ => {
+                let (p0, p1) = (start.translation.vector, end.translation.vector);
+                Box::new(move |f| Isometry3::from_parts(Translation3::from(p0 + (p1 - p0) * f), slerp(&q0, &q1, f)))
+            }
+        };
+        let corrected = |s: &crate::nc::CorrectedSegment| {
+            let f = s.end_fraction.min(1.0);
+            style.aggregate(&(d * s.correction.apply(&pose_at(f))), &ext(f))
+        };
+        let n = segs.len();
+        let lines = segs[..n - 1].iter().map(|s| format!("{lin} {} {approx}", corrected(s))).collect();
+        let span = SourceSpan { file: st.file, start: st.start, end: expr_end, line: st.line };
+        let inside = |a: &SourceSpan| a.file == span.file && a.start >= span.start && a.end <= span.end;
+        let rewritten = std::iter::once(x.target_agg).chain(x.via_agg()).filter(inside).collect();
+        Ok(Plan {
+            speeds: segs.iter().map(|s| s.feed).collect(),
+            lines,
+            aux: Some((span, format!("{lin} {}", corrected(&segs[n - 1])))),
+            rewritten,
+        })
     }
 
     /// Start pose of motion `i` in its own frame (the previous motion's target).
@@ -502,7 +594,8 @@ impl<'a> Writer<'a> {
             // an inline aux point a split rewrote is already in the new placement
             let rewritten = |s: &SourceSpan| self.replaced_aux.contains(&(s.file, s.start));
             let via = x.via_agg().filter(|v| !rewritten(v));
-            for span in std::iter::once(x.target_agg).chain(via) {
+            let target = Some(x.target_agg).filter(|v| !rewritten(v));
+            for span in target.into_iter().chain(via) {
                 let key = (span.file, span.start);
                 match by_span.get(&key) {
                     Some(&(was, first)) if was != moved => {
@@ -540,6 +633,47 @@ impl<'a> Writer<'a> {
             self.replace(SourceSpan { file: span.file, start: s, end: e, line: span.line }, t);
         }
     }
+}
+
+/// The first non-blank offset of `text[from..to]` (or `to`).
+fn skip_blanks(text: &str, from: usize, to: usize) -> usize {
+    text.get(from..to).and_then(|t| t.find(|c: char| c != ' ' && c != '\t')).map_or(to, |k| from + k)
+}
+
+/// End of the target expression starting at `from`: an aggregate `{..}` or a point name
+/// (letters, digits, `_`, `.`, `[..]`).
+fn expr_end(text: &str, from: usize, to: usize) -> usize {
+    let b = text.as_bytes();
+    if b.get(from) == Some(&b'{') {
+        let mut depth = 0usize;
+        for (k, &c) in b.iter().enumerate().take(to).skip(from) {
+            match c {
+                b'{' => depth += 1,
+                b'}' => {
+                    depth = depth.saturating_sub(1);
+                    if depth == 0 {
+                        return k + 1;
+                    }
+                }
+                _ => {}
+            }
+        }
+        return to;
+    }
+    let mut k = from;
+    let mut bracket = 0usize;
+    while k < to {
+        let c = b[k];
+        match c {
+            b'[' => bracket += 1,
+            b']' => bracket = bracket.saturating_sub(1),
+            _ if bracket > 0 => {}
+            _ if c.is_ascii_alphanumeric() || c == b'_' || c == b'.' || c == b'$' => {}
+            _ => break,
+        }
+        k += 1;
+    }
+    k
 }
 
 /// Length of the leading keyword of a statement.
