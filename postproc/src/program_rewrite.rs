@@ -1033,6 +1033,11 @@ mod tests {
         };
         let face = crate::nc::krl::Krl.parse(vec![krl("FACE_ILF.src"), krl("FACE_ILF.dat"), krl("$config.dat")], &o).unwrap();
         check_corrected_program(&face, "FACE_ILF", &o, 0.9e-6, (1e-6, 1e-3), same);
+        // RAPID: new positions with at least 3 decimals; v_tcp within 0.5 %.
+        // (FaceMill.prg cuts with TriggL, which is not corrected: its events would move.)
+        for f in ["rapid/PocketMill.mod", "rapid/SurfaceFinish.mod"] {
+            check_corrected_round_trip(&root.join(f), &o, 0.9e-6, (0.0, 5e-3), same);
+        }
         // Fanuc: 3 decimals; mm/sec as integers (0.5 mm/s) unless the file writes decimals.
         for f in ["fanuc/POCKET_FINISH.LS", "fanuc/FACE_WORLD.LS"] {
             check_corrected_round_trip(&root.join(f), &o, 0.9e-6, (0.5e-3 + 1e-9, 0.0), fanuc_numbering);

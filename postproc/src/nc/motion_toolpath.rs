@@ -149,6 +149,20 @@ fn circle_through(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>) -> Optio
     Some((centre, (a - centre).norm(), n / nn.sqrt()))
 }
 
+/// The point at angle fraction `f` of the circular arc from `start` through `via` to `end`
+/// (the motion model's reading of a circular motion); `None` for collinear points.
+pub(crate) fn arc_point_through(start: &Vector3<f64>, via: &Vector3<f64>, end: &Vector3<f64>, f: f64) -> Option<Vector3<f64>> {
+    let (centre, _, normal) = circle_through(start, via, end)?;
+    let u = start - centre;
+    let angle = |p: &Vector3<f64>| {
+        let d = p - centre;
+        d.dot(&normal.cross(&u)).atan2(d.dot(&u)).rem_euclid(std::f64::consts::TAU)
+    };
+    let sweep = angle(end);
+    let sweep = if sweep < 1e-12 { std::f64::consts::TAU } else { sweep };
+    Some(centre + Rotation3::from_axis_angle(&Unit::new_normalize(normal), sweep * f) * u)
+}
+
 /// An error diagnostic at a motion's statement.
 fn motion_error(program: &NcProgram, m: &Motion, message: &str) -> Diagnostic {
     match program.files.get(m.statement.file) {

@@ -18,6 +18,12 @@
 //!   reorients along arcs by `CirPathMode`, which a sub-arc cannot reproduce exactly. A statement
 //!   that runs more than once (its PROC is called several times) cannot be split, and its
 //!   instances must get equal `Set` edits.
+//! - **`FeedEdit::Corrected`** (compensation; MoveL, MoveLDO, MoveC, MoveCDO): `MoveL`s as for
+//!   a split to the corrected segment ends (the path point, on the circle through the
+//!   CirPoint for MoveC, orientation by slerp, moved by the correction in the work object),
+//!   and the statement's target becomes an inline robtarget at the corrected end (a MoveC is
+//!   rewritten up to its target as `MoveL [..]`: the corrected points are not on a circle).
+//!   Declared robtargets are left as they are.
 //! - **Placement** (`D = new_frame * old_frame^-1`, the move of the part in the base): the
 //!   uframe of every wobjdata the motions use becomes `D * uframe` (oframe kept): the part pose
 //!   uframe * oframe moves by `D`, and when it was `old_frame` the new uframe is exactly
@@ -165,6 +171,8 @@ struct Writer<'a> {
     templates: HashMap<usize, (Option<usize>, Option<usize>)>,
     /// Routine extents sorted by (file, start): (file, start, end, routine).
     extents: Vec<(usize, u32, u32, usize)>,
+    /// Statement text replaced by a corrected motion: (file, start, end).
+    replaced: Vec<(usize, usize, usize)>,
 }
 
 /// A motion statement read again from the text at the program's span.
@@ -367,6 +375,93 @@ impl<'a> Writer<'a> {
         }
     }
 
+    /// `FeedEdit::Corrected`: `MoveL`s to the corrected segment ends before the statement,
+    /// whose target becomes the corrected end (a `MoveC` becomes a `MoveL`).
+    fn corrected(&mut self, i: usize, s: &Stmt, segments: &[crate::nc::CorrectedSegment], transform: Option<&Isometry3<f64>>) {
+        let m = &s.m;
+        let circular = matches!(m.instr, Instr::MoveC | Instr::MoveCDO);
+        if !(circular || matches!(m.instr, Instr::MoveL | Instr::MoveLDO)) {
+            return self.err_motion(
+                i,
+                "only MoveL, MoveLDO, MoveC and MoveCDO can be corrected (joint motions have no TCP path; Trigg/Sync motions would move their events)".into(),
+            );
+        }
+        if i == 0 {
+            return self.err_motion(i, "the first motion has no start point: cannot be corrected".into());
+        }
+        let (prev, cur) = (&self.program.motions[i - 1], &self.program.motions[i]);
+        let (Target::Pose { pose: a, .. }, Target::Pose { pose: b, .. }) = (&prev.target, &cur.target) else {
+            return self.err_motion(
+                i,
+                "the motion or the previous one goes to a joint target: expected Cartesian targets to correct (joint targets need inverse kinematics)".into(),
+            );
+        };
+        if prev.frame != cur.frame || prev.tool != cur.tool {
+            return self
+                .err_motion(i, "the previous motion uses another work object or tool: expected the same to correct".into());
+        }
+        let via = match &cur.interpolation {
+            Interpolation::Circular { via } => match via.as_ref() {
+                Target::Pose { pose, .. } => Some(pose.translation.vector),
+                _ => return self.err_motion(i, "the circle point is a joint target".into()),
+            },
+            _ => None,
+        };
+        let Some((rt, tfile)) = self.robtarget_of(s, &m.target) else { return self.mismatch(i, "target not found") };
+        let target_span = match &m.target {
+            TargetRef::Inline(r) => r.span,
+            TargetRef::Named { span, .. } => *span,
+            TargetRef::InlineJoint(_) => return self.mismatch(i, "joint target"),
+        };
+        let ttext = self.text(tfile);
+        let text = self.text(s.file);
+        let conf = rt.conf_span.text(ttext);
+        let extax = rt.extax_span.text(ttext);
+        let zone = if m.zone.text(text).eq_ignore_ascii_case("fine") { "z0" } else { m.zone_full.text(text) };
+        let tool = &text[m.tool.s()..m.after_tool.e()];
+        let stmt_span = cur.statement;
+        let sep = sep_of(&text[stmt_span.start..stmt_span.end]);
+        let le = line_end_of(text);
+        let indent = indent_at(text, stmt_span.start);
+        let (qa, qb) = (a.rotation, b.rotation);
+        let (pa, pb) = (a.translation.vector, b.translation.vector);
+        let rt = rt.clone();
+        let mut targets = Vec::with_capacity(segments.len());
+        for seg in segments {
+            let f = seg.end_fraction.min(1.0);
+            let Some(q) = qa.try_slerp(&qb, f, 1e-9) else {
+                return self.err_motion(i, "the orientation turns by 180 degrees along the motion: slerp is ambiguous".into());
+            };
+            let at = match &via {
+                Some(v) => match crate::nc::motion_toolpath::arc_point_through(&pa, v, &pb, f) {
+                    Some(p) => p,
+                    None => return self.err_motion(i, "circular motion through three collinear points".into()),
+                },
+                None => pa + (pb - pa) * f,
+            };
+            let mut p = seg.correction.apply(&Isometry3::from_parts(Translation3::from(at), q));
+            if let Some(t) = transform {
+                p = t * p;
+            }
+            let (pos, rot) = pose_texts(&p, &rt.pose, ttext);
+            targets.push(format!("[{pos},{rot},{conf},{extax}]"));
+        }
+        let mut insert = String::new();
+        for (seg, t) in segments.iter().zip(&targets).take(segments.len() - 1) {
+            let Some(speed) = self.speed_decl(s, seg.feed * 1000.0) else { return };
+            insert.push_str(&format!("MoveL {t}{sep}{speed}{sep}{zone}{sep}{tool};{le}{indent}"));
+        }
+        self.edit(s.file, stmt_span.start, stmt_span.start, insert);
+        let Some(last) = targets.last() else { return };
+        let (start, end) = if circular { (stmt_span.start, target_span.e()) } else { (target_span.s(), target_span.e()) };
+        let text = if circular { format!("MoveL {last}") } else { last.clone() };
+        self.edit(s.file, start, end, text);
+        self.replaced.push((s.file, start, end));
+        if let Some(seg) = segments.last() {
+            self.set_feed(s, seg.feed);
+        }
+    }
+
     fn split(&mut self, i: usize, s: &Stmt, segments: &[crate::nc::FeedSegment], transform: Option<&Isometry3<f64>>) {
         let m = &s.m;
         if !matches!(m.instr, Instr::MoveL | Instr::MoveLDO) {
@@ -463,7 +558,7 @@ impl<'a> Writer<'a> {
             }
             let inst = by_stmt.get(&key).cloned().unwrap_or_else(|| vec![i]);
             if inst.len() > 1 {
-                if matches!(e, FeedEdit::Split(_)) {
+                if matches!(e, FeedEdit::Split(_) | FeedEdit::Corrected(_)) {
                     self.err_motion(
                         i,
                         format!(
@@ -483,7 +578,7 @@ impl<'a> Writer<'a> {
             match e {
                 FeedEdit::Set(v) => self.set_feed(&s, *v),
                 FeedEdit::Split(segs) => self.split(i, &s, segs, transform),
-                FeedEdit::Corrected(_) => self.err_motion(i, crate::nc::CORRECTIONS_UNSUPPORTED.to_string()),
+                FeedEdit::Corrected(segs) => self.corrected(i, &s, segs, transform),
             }
         }
     }
@@ -566,6 +661,8 @@ impl<'a> Writer<'a> {
                 }
             }
         }
+        // Inline targets a corrected motion rewrote are written already.
+        base_targets.retain(|(f, st), _| !self.replaced.iter().any(|(rf, a, b)| rf == f && st >= a && st < b));
         let transforms = !base_targets.is_empty();
         if transforms {
             if let Some(&first) = joints.first() {
@@ -626,7 +723,12 @@ fn check_edit(e: &FeedEdit) -> Result<(), String> {
     match e {
         FeedEdit::Set(v) if ok(*v) => Ok(()),
         FeedEdit::Set(v) => Err(format!("invalid feed {v} m/s: expected a positive finite speed")),
-        FeedEdit::Corrected(_) => Err(crate::nc::CORRECTIONS_UNSUPPORTED.into()),
+        FeedEdit::Corrected(s) => {
+            if s.len() > MAX_SEGMENTS {
+                return Err(format!("expected 1 to {MAX_SEGMENTS} segments, found {}", s.len()));
+            }
+            crate::nc::check_corrected_segments(s)
+        }
         FeedEdit::Split(s) => {
             if s.is_empty() || s.len() > MAX_SEGMENTS {
                 return Err(format!("expected 1 to {MAX_SEGMENTS} segments, found {}", s.len()));
@@ -675,6 +777,7 @@ pub(crate) fn rewrite(program: &NcProgram, edits: &ProgramEdits) -> Result<Vec<S
         speed_names: HashMap::new(),
         templates: HashMap::new(),
         extents,
+        replaced: Vec::new(),
     };
     let transform = edits.placement.map(|p| p.new_frame * p.old_frame.inverse());
     if let Some(d) = &transform {
