@@ -183,8 +183,10 @@ pub fn feed_edits(points: &[ClPoint], feeds: &[f64], settings: &FeedEditSettings
 /// ending at point `i`, `corrections[i]` [m] the commanded-minus-nominal position of point `i`
 /// in the part frame. Every cutting motion with a correction or a feed change gets an edit; the
 /// corrections are rotated into the motion's target frame
-/// ([`crate::nc::motion_toolpath::target_frame_in_part`]). Errors: lengths differ, a feed is
-/// not a finite positive number, a correction is not finite.
+/// ([`crate::nc::motion_toolpath::target_frame_in_part`]). A feed motion of zero length (no
+/// points of its own, e.g. a repeated target) right after a corrected motion gets that motion's
+/// end correction, so that the tool stays there. Errors: lengths differ, a feed is not a finite
+/// positive number, a correction is not finite.
 pub fn compensation_edits(
     program: &NcProgram,
     ctx: &ToolpathContext<'_>,
@@ -204,6 +206,8 @@ pub fn compensation_edits(
     let tol = settings.correction_tolerance.max(0.0);
     let res = settings.feed_resolution.max(0.0);
     let mut edits = BTreeMap::new();
+    // Part-frame correction and feed at the end of each corrected motion.
+    let mut last_correction: BTreeMap<usize, (nalgebra::Vector3<f64>, f64)> = BTreeMap::new();
     let mut i = 1;
     while i < points.len() {
         let motion = points[i].motion;
@@ -258,7 +262,23 @@ pub fn compensation_edits(
             segments.push(CorrectedSegment { end_fraction: fraction(k), feed, correction: TargetCorrection::translation(t) });
             prev = k + 1;
         }
+        last_correction.insert(motion, (corrections[range.end - 1], feeds[range.end - 1]));
         edits.insert(motion, FeedEdit::Corrected(segments));
+    }
+    // Motions of zero length (no points of their own) right after a corrected motion stay at
+    // its corrected end, or the tool would jump back to the nominal point there.
+    for (motion, m) in program.motions.iter().enumerate().skip(1) {
+        if edits.contains_key(&motion)
+            || matches!(m.interpolation, crate::nc::Interpolation::Rapid | crate::nc::Interpolation::Joint)
+            || points.iter().any(|p| p.motion == motion && p.kind == MotionKind::Feed)
+        {
+            continue;
+        }
+        let Some(&(c, feed)) = last_correction.get(&(motion - 1)) else { continue };
+        let Some(frame) = crate::nc::motion_toolpath::target_frame_in_part(program, motion, ctx) else { continue };
+        let correction = TargetCorrection::translation(frame.r.transpose() * c);
+        edits.insert(motion, FeedEdit::Corrected(vec![CorrectedSegment { end_fraction: 1.0, feed, correction }]));
+        last_correction.insert(motion, (c, feed));
     }
     Ok(edits)
 }
@@ -1076,6 +1096,95 @@ mod tests {
             &speeds,
         );
         (s.feed, upper)
+    }
+
+    /// The compensated program written in its dialect, re-read and re-simulated from scratch,
+    /// lands the deflected tool on the nominal path. At every written corrected point (of the
+    /// points the compensation compensates: cutting, with a prediction) the re-simulated mean
+    /// tool position `p + d(p)` is within the compensation's own predicted residual of the
+    /// nominal point, plus the file's coordinate rounding (0.87 um), the feed rounding's effect
+    /// on the forces (1.5 |d| times the written feed's relative error) and a term for the feed
+    /// direction: the simulator takes it from the written path, the compensation from the
+    /// nominal one; where they differ by `a` below 2 mrad, `3 |d| a`, above (corners, where the
+    /// correction changes fast, and arcs, written as 2 mm chords) a quarter of the uncompensated
+    /// |d|. Where the direction is kept within 2 mrad (at least a quarter of the points) the
+    /// largest re-simulated residual agrees with the reported one within those bounds. The uncompensated plan deviates by much more.
+    #[test]
+    fn compensated_programs_reread_and_resimulated_land_on_the_nominal_path() {
+        use robomach::quasi_static::{DeviationModel, deviations, poses_along_path};
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../samples");
+        for program in [root.join("gcode/bracket-finish.nc"), root.join("inform/FINISH.JBI")] {
+            let name = program.display().to_string();
+            let dir = scratch(&format!("comp-{}", program.file_stem().unwrap().to_string_lossy()));
+            let job = plan_job(&dir, &program);
+            let tp = crate::simulate::build_toolpath(&job).unwrap();
+            let model = DeviationModel::new(&job.robot, &job.cell).unwrap();
+            let c = robomach::compensation::compensate(&model, &tp.points, &job.path, &tp.operations, 1e-9, 30);
+            assert!(c.converged, "{name}: {} iterations", c.iterations);
+            let poses = poses_along_path(&model, &tp.points, &job.path);
+            let before = deviations(&model, &tp.points, &poses, &tp.operations, &|_, _| {});
+            let max_before = before.iter().filter(|d| d.cutting).map(|d| d.deviation_part.mean.norm()).fold(0.0, f64::max);
+            assert!(max_before > 50e-6, "{name}: something to compensate ({max_before} m)");
+            let feeds: Vec<f64> = tp.points.iter().map(|p| p.feed).collect();
+            let out = dir.join("compensated");
+            // Every sample point kept, so that the written vertices are the compensated points.
+            let exact = CompensationEditSettings { correction_tolerance: 0.0, feed_resolution: 0.0 };
+            let w = write_compensated_programs(&job, &tp.points, &c.points, &feeds, &job.cell, &out, &exact).unwrap();
+            assert!(w.not_rewritten.is_empty(), "{name}: {:?}", w.notes);
+            let job2 = plan_job(&dir, &out.join(program.file_name().unwrap()));
+            let tp2 = crate::simulate::build_toolpath(&job2).unwrap();
+            let sim = crate::simulate::simulate_toolpath(&job2, &job2.cell, &tp2, false).unwrap();
+            // Coordinate rounding of the file (0.5 um per axis) and of the arithmetic.
+            let tol = 0.87e-6 + 1e-7;
+            let mut near = 0.0f64;
+            let (mut matched, mut straight, mut worst) = (0, 0, 0.0f64);
+            for (q, d) in tp2.points.iter().zip(&sim.points).filter(|(_, d)| d.cutting && d.status.has_deviation()) {
+                let compensated = |k: usize| c.predicted[k].cutting && c.predicted[k].status.has_deviation();
+                let Some(k) = (0..c.points.len()).filter(|&k| compensated(k)).min_by(|&a, &b| {
+                    (c.points[a].position - q.position).norm().total_cmp(&(c.points[b].position - q.position).norm())
+                }) else {
+                    continue;
+                };
+                if (c.points[k].position - q.position).norm() > 1e-6 {
+                    continue;
+                }
+                matched += 1;
+                // The simulator takes the feed direction from the written (corrected) path, the
+                // compensation the nominal one: where they differ by `turn`, the cutting force
+                // turns with it and moves the deviation by about |d| turn (3 |d| turn allowed,
+                // for the anisotropic compliance).
+                let (a, b) = (q.feed_direction, tp.points[k].feed_direction);
+                let turn = if a.norm() > 0.5 && b.norm() > 0.5 { a.angle(&b) } else { 0.0 };
+                // The written feed's rounding scales the (affine in feed) forces by at most its
+                // relative error, 1.5 times for the edge forces.
+                let d1 = c.predicted[k].deviation_part.mean.norm();
+                let feed_error = (q.feed - tp.points[k].feed).abs() / tp.points[k].feed;
+                // Where the direction turns by more than 2 mrad, the force model's dependence on
+                // it is not bounded here: the compensation must still remove three quarters of
+                // the deviation.
+                let allowed = tol + 1.5 * d1 * feed_error + if turn < 2e-3 { 3.0 * d1 * turn } else { 0.25 * d1 };
+                let landed = (q.position + d.deviation_part.mean - tp.points[k].position).norm();
+                assert!(
+                    landed <= c.residual[k] + allowed,
+                    "{name}: point {k}: lands {landed} m off (predicted {}, direction turned {turn} rad, |d| {d1} m, feed error {feed_error})",
+                    c.residual[k]
+                );
+                if turn < 2e-3 {
+                    straight += 1;
+                    worst = worst.max(landed);
+                    near = near.max(allowed);
+                }
+            }
+            let cutting = c.predicted.iter().filter(|d| d.cutting && d.status.has_deviation()).count();
+            assert!(matched * 10 >= cutting * 9, "{name}: {matched} of {cutting} cutting points written as vertices");
+            assert!(
+                straight * 4 >= matched && straight >= 10,
+                "{name}: the feed direction is kept at only {straight} of {matched} points"
+            );
+            assert!((worst - c.max_residual()).abs() <= near, "{name}: re-simulated {worst} vs reported {}", c.max_residual());
+            assert!(worst < 0.05 * max_before, "{name}: {worst} vs uncompensated {max_before}");
+            let _ = std::fs::remove_dir_all(&dir);
+        }
     }
 
     /// The feed of the re-read program's segment holding each original segment's middle.
