@@ -192,7 +192,17 @@ fn optimize_writes_setup_programs_and_a_before_after_table() {
     let p = robomach_postproc::nc::NcDialect::parse(&robomach_postproc::nc::gcode_program::Gcode, files, &Default::default())
         .unwrap();
     assert!(p.motions.len() > 10);
-    assert!(out.join("bracket-compensated.nc").exists() && out.join("bracket-scheduled-interchange.xlsx").exists());
+    assert!(out.join("bracket-scheduled-interchange.xlsx").exists());
+    // The compensated program is the job's G-code program too: the same header and end, every
+    // cut a straight move (the arcs' G2/G3 are gone), readable by our reader; no G-code fallback.
+    let c = std::fs::read_to_string(out.join("bracket-compensated/bracket-finish.nc")).unwrap();
+    assert!(c.contains("O1001 (BRACKET FINISH - ROBOMACH SAMPLE)") && c.contains("N230 M30"), "{c}");
+    assert!(!c.lines().any(|l| l.contains(" G2 ") || l.contains(" G3 ")), "{c}");
+    assert!(!out.join("bracket-compensated.nc").exists(), "no G-code fallback when the program is written in its dialect");
+    let files = vec![robomach_postproc::nc::SourceFile { name: "bracket-finish.nc".into(), path: None, text: c }];
+    let q = robomach_postproc::nc::NcDialect::parse(&robomach_postproc::nc::gcode_program::Gcode, files, &Default::default())
+        .unwrap();
+    assert!(q.motions.len() > p.motions.len(), "{} vs {}", q.motions.len(), p.motions.len());
     let mut wb: Xlsx<_> = open_workbook(out.join("bracket-optimize.xlsx")).unwrap();
     assert_eq!(wb.sheet_names()[0], "Before-After");
     assert!(wb.worksheet_range("Feeds").unwrap().height() > 100);
