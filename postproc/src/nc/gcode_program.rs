@@ -980,7 +980,7 @@ impl<'p> Writer<'p> {
                 ["G54", "G55", "G56", "G57", "G58", "G59"].get(m.frame.saturating_sub(1) as usize).copied().unwrap_or("G54"),
             );
         }
-        let vector = self.styles.vector.clone();
+        let vector = self.styles.vector;
         let fv = |x: f64| vector.format(x, 6);
         let mut prev_point = self.moved.take().unwrap_or(g.start);
         let mut last_text = String::new();
