@@ -757,6 +757,70 @@ mod tests {
         assert!(feed_edits(&p, &bad, &exact).unwrap_err().contains("positive"));
     }
 
+    /// Corrections linear along the first 50 mm of a 100 mm line, then bending: the kept
+    /// segment ends reproduce every point's correction within the tolerance (linear
+    /// interpolation between them), the bend and the feed change are kept, the straight run is
+    /// one segment, and the feed written is the smallest of the merged points'.
+    #[test]
+    fn compensation_edits_keep_the_bends_and_reproduce_the_corrections() {
+        let text = "G21 G90 G94\nG0 X0 Y0 Z0\nG1 X100 F1200\nG1 X140\n";
+        let files = vec![SourceFile { name: "t.nc".into(), path: None, text: text.into() }];
+        let program = crate::nc::gcode_program::Gcode.parse(files, &NcOptions::default()).unwrap();
+        let robot = robomach::robot::Robot::gp225();
+        let cell = Cell::default_demo();
+        let chain = robomach::kinematics::Chain::new(&robot);
+        let ctx = ToolpathContext { chain: &chain, tcp: cell.tcp_frame(), part_in_base: cell.part_in_base() };
+        let p = program_points(&program, &ctx, 1e-5, 0.002, 0).unwrap();
+        let c: Vec<Vector3<f64>> = p
+            .iter()
+            .map(|q| {
+                let x = q.position.x;
+                if q.kind != MotionKind::Feed {
+                    Vector3::zeros()
+                } else if x <= 0.05 + 1e-12 {
+                    Vector3::new(0.0, 1e-3 * x, 0.0)
+                } else if q.motion == 1 {
+                    Vector3::new(0.0, 5e-5 + 2e-2 * (x - 0.05).powi(2), 1e-5)
+                } else {
+                    Vector3::new(0.0, 1e-4, 1e-5)
+                }
+            })
+            .collect();
+        let feeds_of = |q: &ClPoint| if q.motion == 2 && q.position.x > 0.12 { 0.015 } else { 0.02 };
+        let feeds: Vec<f64> = p.iter().map(feeds_of).collect();
+        let settings = CompensationEditSettings { correction_tolerance: 1e-6, feed_resolution: 0.0 };
+        let e = compensation_edits(&program, &ctx, &p, &feeds, &c, &settings).unwrap();
+        let FeedEdit::Corrected(s1) = &e[&1] else { panic!("{e:?}") };
+        assert!(s1.len() < 30, "merged: {} segments", s1.len());
+        assert!(s1.iter().any(|s| (s.end_fraction - 0.5).abs() < 1e-9), "the bend at 50 mm is kept: {s1:?}");
+        assert!(s1.iter().all(|s| s.feed == 0.02));
+        // Every point of motion 1 is reproduced by the interpolation of the kept ends.
+        let start = Vector3::zeros();
+        for (q, cq) in p.iter().zip(&c).filter(|(q, _)| q.motion == 1 && q.kind == MotionKind::Feed) {
+            let f = q.position.x / 0.1;
+            let k = s1.partition_point(|s| s.end_fraction < f - 1e-12);
+            let (f0, c0) = if k == 0 { (0.0, start) } else { (s1[k - 1].end_fraction, s1[k - 1].correction.translation) };
+            let (f1, c1) = (s1[k].end_fraction, s1[k].correction.translation);
+            let interp = c0 + (c1 - c0) * ((f - f0) / (f1 - f0));
+            assert!((interp - cq).norm() <= 1e-6 + 1e-12, "x = {}: {interp:?} vs {cq:?}", q.position.x);
+        }
+        // Motion 2: the feed change after 120 mm is the one inner segment end (at the last point
+        // before it); the constant correction merges.
+        let FeedEdit::Corrected(s2) = &e[&2] else { panic!("{e:?}") };
+        let last_fast = p.iter().filter(|q| q.motion == 2 && feeds_of(q) == 0.02).map(|q| q.position.x).fold(0.0, f64::max);
+        assert_eq!(s2.len(), 2, "{s2:?}");
+        assert!((s2[0].end_fraction - (last_fast - 0.1) / 0.04).abs() < 1e-9, "{s2:?} vs {last_fast}");
+        assert!(s2[0].feed == 0.02 && s2[1].feed == 0.015, "{s2:?}");
+        // No change at all: no edit; bad input: errors.
+        let zero = vec![Vector3::zeros(); p.len()];
+        let same: Vec<f64> = p.iter().map(|q| q.feed).collect();
+        assert!(compensation_edits(&program, &ctx, &p, &same, &zero, &settings).unwrap().is_empty());
+        assert!(compensation_edits(&program, &ctx, &p, &same[1..], &zero, &settings).is_err());
+        let mut bad = c.clone();
+        bad[5] = Vector3::new(f64::NAN, 0.0, 0.0);
+        assert!(compensation_edits(&program, &ctx, &p, &feeds, &bad, &settings).unwrap_err().contains("finite"));
+    }
+
     #[test]
     fn placement_edit_is_the_part_frame_before_and_after() {
         let cell = robomach::cell::Cell::default_demo();
