@@ -821,6 +821,38 @@ mod tests {
         assert!(compensation_edits(&program, &ctx, &p, &feeds, &bad, &settings).unwrap_err().contains("finite"));
     }
 
+    /// What a corrected G-code motion cannot be, as clear errors naming the block: G91, a
+    /// rapid, and an uncorrected arc starting at a corrected point.
+    #[test]
+    fn corrected_gcode_errors_name_the_block() {
+        use crate::nc::{CorrectedSegment, TargetCorrection};
+        let edit = |k: usize| {
+            let seg = CorrectedSegment {
+                end_fraction: 1.0,
+                feed: 0.02,
+                correction: TargetCorrection::translation(Vector3::y() * 1e-4),
+            };
+            ProgramEdits { feeds: [(k, FeedEdit::Corrected(vec![seg]))].into_iter().collect(), ..Default::default() }
+        };
+        let err = |text: &str, k: usize| {
+            let files = vec![SourceFile { name: "t.nc".into(), path: None, text: text.into() }];
+            let p = crate::nc::gcode_program::Gcode.parse(files, &NcOptions::default()).unwrap();
+            rewrite_program(&p, &edit(k), &NcOptions::default()).unwrap_err().to_string()
+        };
+        assert!(err("G21 G91\nG1 X10 F100\n", 0).contains("G91"));
+        assert!(err("G21 G90\nG0 X10\n", 0).contains("rapid"));
+        let e = err("G21 G90 G17\nG1 X10 F100\nG2 X20 Y0 I5 J0\n", 0);
+        assert!(e.contains("t.nc:3") && e.contains("expected it corrected too"), "{e}");
+        // The same arc corrected too: fine, and written as G1.
+        let files =
+            vec![SourceFile { name: "t.nc".into(), path: None, text: "G21 G90 G17\nG1 X10 F100\nG2 X20 Y0 I5 J0\n".into() }];
+        let p = crate::nc::gcode_program::Gcode.parse(files, &NcOptions::default()).unwrap();
+        let mut both = edit(0);
+        both.feeds.extend(edit(1).feeds);
+        let out = rewrite_program(&p, &both, &NcOptions::default()).unwrap();
+        assert_eq!(out[0].text, "G21 G90 G17\nG1 X10 F1200 Y0.1\nG1 X20 Y0.1\n", "{}", out[0].text);
+    }
+
     #[test]
     fn placement_edit_is_the_part_frame_before_and_after() {
         let cell = robomach::cell::Cell::default_demo();
