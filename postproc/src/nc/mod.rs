@@ -4,7 +4,8 @@
 //! A reader turns the source files of a program into an [`NcProgram`]: the untouched source
 //! text and the sequence of [`Motion`]s (target pose or joints, interpolation, feed in SI, frame
 //! and tool references, and the byte spans they came from). A writer takes the same program and
-//! [`ProgramEdits`] (new feeds, split motions, a new workpiece frame, page limits) and produces
+//! [`ProgramEdits`] (new feeds, split motions, corrected targets, a new workpiece frame, page
+//! limits) and produces
 //! new files that differ from the originals only where an edit applies: with no edits the output
 //! is the input, byte for byte.
 //!
@@ -302,9 +303,6 @@ pub struct CorrectedSegment {
     /// Correction of the segment's end point.
     pub correction: TargetCorrection,
 }
-
-/// The error of a writer that does not take [`FeedEdit::Corrected`] yet.
-pub const CORRECTIONS_UNSUPPORTED: &str = "this dialect's writer does not write target corrections (compensated programs) yet: expected feed, placement and paging edits";
 
 /// Check a corrected motion's segments: fractions increasing in (0, 1], the last 1, feeds
 /// positive and finite, corrections finite.
