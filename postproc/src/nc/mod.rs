@@ -5,9 +5,8 @@
 //! text and the sequence of [`Motion`]s (target pose or joints, interpolation, feed in SI, frame
 //! and tool references, and the byte spans they came from). A writer takes the same program and
 //! [`ProgramEdits`] (new feeds, split motions, corrected targets, a new workpiece frame, page
-//! limits) and produces
-//! new files that differ from the originals only where an edit applies: with no edits the output
-//! is the input, byte for byte.
+//! limits) and produces new files that differ from the originals only where an edit applies:
+//! with no edits the output is the input, byte for byte.
 //!
 //! Each dialect lives in its own module and implements [`NcDialect`]. Units that depend on the
 //! controller's settings are explicit [`NcOptions`], never guesses.
