@@ -101,6 +101,22 @@ fn target_in_part(program: &NcProgram, t: &Target, frame: &FrameId, tool_frame: 
     }
 }
 
+/// The frame a motion's target is written in, in the part frame (what [`motions_to_toolpath`]
+/// maps the target through): the user / work-object frame of a pose target, the robot base of
+/// a joint target, the work offset of a tool-axis target. `None` for an index past the end.
+pub fn target_frame_in_part(program: &NcProgram, motion: usize, ctx: &ToolpathContext<'_>) -> Option<Frame> {
+    let m = program.motions.get(motion)?;
+    let to_part = ctx.part_in_base.inverse();
+    Some(match &m.target {
+        Target::Pose { .. } => to_part.compose(&frame_pose(program, &m.frame, ctx)),
+        Target::Joints(_) => to_part,
+        Target::ToolAxis { .. } => {
+            let reference = program.motions.first().map_or(FrameId::Base, |m| m.frame.clone());
+            tool_axis_frame(program, &m.frame, &reference).unwrap_or_else(|_| Frame::identity())
+        }
+    })
+}
+
 fn vertex(pose: &PartPose, feed: f64, kind: MotionKind, motion: usize, line: usize) -> PathVertex {
     let axis = Unit::new_normalize(-pose.r.column(2).into_owned());
     let tool_x = if pose.full { Some(Unit::new_normalize(pose.r.column(0).into_owned())) } else { None };
@@ -131,6 +147,20 @@ fn circle_through(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>) -> Optio
     }
     let centre = a + (v.cross(&n) * u.norm_squared() + n.cross(&u) * v.norm_squared()) / (2.0 * nn);
     Some((centre, (a - centre).norm(), n / nn.sqrt()))
+}
+
+/// The point at angle fraction `f` of the circular arc from `start` through `via` to `end`
+/// (the motion model's reading of a circular motion); `None` for collinear points.
+pub(crate) fn arc_point_through(start: &Vector3<f64>, via: &Vector3<f64>, end: &Vector3<f64>, f: f64) -> Option<Vector3<f64>> {
+    let (centre, _, normal) = circle_through(start, via, end)?;
+    let u = start - centre;
+    let angle = |p: &Vector3<f64>| {
+        let d = p - centre;
+        d.dot(&normal.cross(&u)).atan2(d.dot(&u)).rem_euclid(std::f64::consts::TAU)
+    };
+    let sweep = angle(end);
+    let sweep = if sweep < 1e-12 { std::f64::consts::TAU } else { sweep };
+    Some(centre + Rotation3::from_axis_angle(&Unit::new_normalize(normal), sweep * f) * u)
 }
 
 /// An error diagnostic at a motion's statement.
