@@ -10,9 +10,9 @@ use std::io::Write;
 use std::time::Instant;
 
 use faer::Par;
-use robomach::craig_bampton::{CraigBamptonOptions, LinkModel, craig_bampton, partition};
+use robomach::craig_bampton::{CraigBamptonOptions, LinkModel, craig_bampton, interior_pencil, partition};
 use robomach::fe::{DofMap, SparseMatrix, assemble};
-use robomach::sparse_eigen::{EigenOptions, ModeSelection, ShiftedPencil, solve_with_pencil};
+use robomach::sparse_eigen::{EigenOptions, ModeSelection, solve_with_pencil};
 
 fn write_mm(path: &std::path::Path, a: &SparseMatrix) -> std::io::Result<()> {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
@@ -31,16 +31,18 @@ fn write_mm(path: &std::path::Path, a: &SparseMatrix) -> std::io::Result<()> {
     f.flush()
 }
 
-/// CPU time of this thread [s] (Linux /proc/thread-self/schedstat; wall clock elsewhere), so that
-/// the figures stay meaningful on a loaded machine.
+/// CPU time of this process [s], all threads (Linux: sum of /proc/self/task/*/schedstat; the
+/// rayon workers live as long as the process; wall clock elsewhere), so that the figures stay
+/// meaningful on a loaded machine.
 fn cpu_s() -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
-        .map_or_else(
-            || std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64()),
-            |ns| ns * 1e-9,
-        )
+    let tasks = std::fs::read_dir("/proc/self/task").ok().map(|dir| {
+        dir.flatten()
+            .filter_map(|t| std::fs::read_to_string(t.path().join("schedstat")).ok())
+            .filter_map(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
+            .sum::<f64>()
+            * 1e-9
+    });
+    tasks.unwrap_or_else(|| std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64()))
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -55,7 +57,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (kii, _, _) = partition(&k, map.n_boundary)?;
     let (mii, _, _) = partition(&m, map.n_boundary)?;
     let (t1, c1) = (Instant::now(), cpu_s());
-    let pencil = ShiftedPencil::new(&kii, &mii)?;
+    let pencil = interior_pencil(&link.mesh, &map, &kii, &mii)?;
     let fac = pencil.factor(0.0, Par::Seq)?;
     let c_fac = cpu_s() - c1;
     let pairs = solve_with_pencil(

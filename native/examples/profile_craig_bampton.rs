@@ -1,25 +1,29 @@
 //! Stage timers of the Craig-Bampton reduction of the ~100,000-DOF benchmark box tube, 20 modes
 //! (issue 6 performance): `cargo run --release -p robomach --example profile_craig_bampton`.
-//! Runs the same steps as [`robomach::craig_bampton::craig_bampton`] one by one and prints the
-//! thread CPU time of each (the machine may be shared: CPU time, not wall time, is the figure),
-//! then the whole `craig_bampton` call for comparison.
+//! Runs the same steps as [`robomach::craig_bampton::craig_bampton`] one by one (sequentially
+//! here, where the library overlaps the constraint modes with the Lanczos iteration) and prints
+//! the process CPU time (all threads) and the wall time of each, then the whole `craig_bampton`
+//! call. On a shared machine wall times are inflated: compare CPU times, and wall times only
+//! from a quiet machine.
 
 use std::time::Instant;
 
 use faer::Par;
-use robomach::craig_bampton::{CraigBamptonOptions, LinkModel, craig_bampton, partition};
+use robomach::craig_bampton::{CraigBamptonOptions, LinkModel, craig_bampton, interior_pencil, partition};
 use robomach::fe::{DofMap, assemble};
 use robomach::sparse_eigen::{EigenOptions, ModeSelection, ShiftedPencil, solve_with_pencil, symmetric_times_dense};
 
-/// CPU time of this thread [s] (Linux /proc/thread-self/schedstat; wall clock elsewhere).
+/// CPU time of this process [s], all threads (Linux: sum of /proc/self/task/*/schedstat; the
+/// rayon workers live as long as the process, so none is lost; wall clock elsewhere).
 fn cpu_s() -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
-        .map_or_else(
-            || std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64()),
-            |ns| ns * 1e-9,
-        )
+    let tasks = std::fs::read_dir("/proc/self/task").ok().map(|dir| {
+        dir.flatten()
+            .filter_map(|t| std::fs::read_to_string(t.path().join("schedstat")).ok())
+            .filter_map(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
+            .sum::<f64>()
+            * 1e-9
+    });
+    tasks.unwrap_or_else(|| std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64()))
 }
 
 struct Stopwatch {
@@ -54,23 +58,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (k, m) = assemble(&link.mesh, &map)?;
     sw.lap("assemble K, M");
     let nb = map.n_boundary;
-    let (k_ii, k_ib, _) = partition(&k, nb)?;
-    let (m_ii, _, _) = partition(&m, nb)?;
-    sw.lap("partition");
+    let (kp, mp) = rayon::join(|| partition(&k, nb), || partition(&m, nb));
+    let ((k_ii, k_ib, _), (m_ii, _, _)) = (kp?, mp?);
+    sw.lap("partition (K, M in parallel)");
     println!("  n = {}, interior {}, nnz(K) = {}", map.n_equations, k_ii.nrows(), k.val().len());
-    let pencil = ShiftedPencil::new(&k_ii, &m_ii)?;
-    sw.lap("pencil: union pattern + symbolic (AMD)");
-    println!("  nnz(L) = {}", pencil.factor_nnz());
+    let pencil = interior_pencil(&link.mesh, &map, &k_ii, &m_ii)?;
+    sw.lap("pencil: nested dissection + union pattern + symbolic");
+    println!("  nnz(L) = {} (AMD: {})", pencil.factor_nnz(), ShiftedPencil::new(&k_ii, &m_ii)?.factor_nnz());
+    sw.lap("  (AMD symbolic, for comparison only)");
     let fac = pencil.factor(0.0, Par::Seq)?;
     sw.lap("numeric LDL' of K_ii");
     let mut psi = -&k_ib;
     fac.solve_in_place(psi.as_mut());
     sw.lap("constraint modes (12 RHS)");
-    let mut x = faer::Mat::<f64>::ones(k_ii.nrows(), 1);
-    for _ in 0..20 {
+    let mut x = faer::Mat::<f64>::ones(k_ii.nrows(), 5);
+    for _ in 0..5 {
         fac.solve_in_place(x.as_mut());
     }
-    sw.lap("20 single-RHS solves (Lanczos unit cost)");
+    sw.lap("5 solves with 5 RHS (Lanczos unit cost)");
     let eo = EigenOptions { selection: ModeSelection::Lowest(20), shift: 0.0, ..EigenOptions::default() };
     let pairs = solve_with_pencil(&pencil, &k_ii, &m_ii, &eo, Some(&fac))?;
     sw.lap(&format!("Lanczos (basis {})", pairs.basis_size));

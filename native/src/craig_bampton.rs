@@ -22,7 +22,8 @@ use faer::{Mat, Par};
 use nalgebra::{DMatrix, Matrix3, Matrix6};
 use serde::{Deserialize, Serialize};
 
-use crate::fe::{DofMap, FeError, FeModel, Interface, SparseMatrix, assemble};
+use crate::fe::{DofMap, DofTarget, FeError, FeModel, Interface, SparseMatrix, assemble};
+use crate::nested_dissection::geometric_nested_dissection;
 use crate::sparse_eigen::{EigenError, EigenOptions, ModeSelection, ShiftedPencil, solve_with_pencil, symmetric_times_dense};
 
 /// Errors of the reduction and of superelement loading.
@@ -194,6 +195,37 @@ fn skew(r: [f64; 3]) -> Matrix3<f64> {
     Matrix3::new(0.0, -r[2], r[1], r[2], 0.0, -r[0], -r[1], r[0], 0.0)
 }
 
+/// Leaf size of the nested dissection ordering of `K_ii`: sets of up to this many equations are
+/// not split further (smaller leaves add tiny supernodes; 64 gave the least factorization time on
+/// the benchmark tube, with 24 % less fill than AMD).
+const ND_LEAF: usize = 64;
+
+/// Position [m] of the node of each interior equation (equation `nb + i` at index i); interior
+/// equations are free node DOFs, never tied to an interface.
+fn interior_positions(mesh: &FeModel, map: &DofMap) -> Vec<[f64; 3]> {
+    let nb = map.n_boundary;
+    let mut pos = vec![[0.0; 3]; map.n_equations - nb];
+    for (node, targets) in map.targets.iter().enumerate() {
+        for t in targets {
+            if let DofTarget::Free(i) = t {
+                if let (Some(p), Some(x)) = (i.checked_sub(nb).and_then(|j| pos.get_mut(j)), mesh.nodes.get(node)) {
+                    *p = *x;
+                }
+            }
+        }
+    }
+    pos
+}
+
+/// The pencil `K_ii - sigma M_ii` of the fixed-interface problem with its symbolic
+/// factorization, ordered by geometric nested dissection of the interior node positions
+/// ([`geometric_nested_dissection`]; on the 100,000-DOF benchmark tube 24 % less fill than AMD
+/// and 45 % less factorization time). `k_ii`, `m_ii`: the interior blocks from [`partition`].
+pub fn interior_pencil(mesh: &FeModel, map: &DofMap, k_ii: &SparseMatrix, m_ii: &SparseMatrix) -> Result<ShiftedPencil, CbError> {
+    let order = geometric_nested_dissection(k_ii, &interior_positions(mesh, map), ND_LEAF);
+    Ok(ShiftedPencil::with_ordering(k_ii, m_ii, Some(&order))?)
+}
+
 /// Craig-Bampton reduction of `link` (see the module documentation). The interior stiffness
 /// `K_ii` must be positive definite (the link is fully held when its interfaces are fixed).
 pub fn craig_bampton(link: &LinkModel, opts: &CraigBamptonOptions) -> Result<Superelement, CbError> {
@@ -207,19 +239,30 @@ pub fn craig_bampton(link: &LinkModel, opts: &CraigBamptonOptions) -> Result<Sup
     if n == nb {
         return Err(CbError::Invalid("the model has no interior DOF".into()));
     }
-    let (k_ii, k_ib, k_bb) = partition(&k, nb)?;
-    let (m_ii, m_ib, m_bb) = partition(&m, nb)?;
+    let (kp, mp) = rayon::join(|| partition(&k, nb), || partition(&m, nb));
+    let ((k_ii, k_ib, k_bb), (m_ii, m_ib, m_bb)) = (kp?, mp?);
     drop((k, m));
-    let pencil = ShiftedPencil::new(&k_ii, &m_ii)?;
+    let pencil = interior_pencil(&link.mesh, &map, &k_ii, &m_ii)?;
     let fac = pencil.factor(0.0, opts.par)?;
     if fac.negative_pivots > 0 {
         return Err(CbError::Invalid("K_ii is not positive definite (link not held by its interfaces)".into()));
     }
-    // constraint modes Psi = -K_ii^-1 K_ib
-    let mut psi = -&k_ib;
-    fac.solve_in_place(psi.as_mut());
-    // fixed-interface normal modes (same factorization, shift 0)
-    let (phi, lambda) = if opts.max_modes > 0 {
+    // constraint modes Psi = -K_ii^-1 K_ib with their products K_ii Psi, M_ii Psi, next to the
+    // fixed-interface normal modes (same factorization, shift 0): the two are independent, and
+    // the Lanczos solves leave the second core idle
+    let constraint_modes = || {
+        let mut psi = -&k_ib;
+        fac.solve_in_place(psi.as_mut());
+        let (k_ii_psi, m_ii_psi) = rayon::join(
+            || symmetric_times_dense(k_ii.as_ref(), psi.as_ref()),
+            || symmetric_times_dense(m_ii.as_ref(), psi.as_ref()),
+        );
+        (psi, k_ii_psi, m_ii_psi)
+    };
+    let normal_modes = || -> Result<(Mat<f64>, Vec<f64>), CbError> {
+        if opts.max_modes == 0 {
+            return Ok((Mat::zeros(n - nb, 0), Vec::new()));
+        }
         let eo = EigenOptions {
             selection: ModeSelection::FrequencyRange { f_min_hz: 0.0, f_max_hz: opts.f_max_hz, max_modes: opts.max_modes },
             shift: 0.0,
@@ -230,19 +273,15 @@ pub fn craig_bampton(link: &LinkModel, opts: &CraigBamptonOptions) -> Result<Sup
         let eo =
             if opts.f_max_hz.is_finite() { eo } else { EigenOptions { selection: ModeSelection::Lowest(opts.max_modes), ..eo } };
         let pairs = solve_with_pencil(&pencil, &k_ii, &m_ii, &eo, Some(&fac))?;
-        (pairs.vectors, pairs.eigenvalues)
-    } else {
-        (Mat::zeros(n - nb, 0), Vec::new())
+        Ok((pairs.vectors, pairs.eigenvalues))
     };
+    let ((psi, k_ii_psi, m_ii_psi), modes) = rayon::join(constraint_modes, normal_modes);
+    let (phi, lambda) = modes?;
     let nm = lambda.len();
     // reduced matrices, T' A T block by block
-    // one pass over K_ii and one over M_ii for [Psi, Phi]
-    let nbm = nb + nm;
-    let psi_phi = Mat::<f64>::from_fn(n - nb, nbm, |r, c| if c < nb { psi[(r, c)] } else { phi[(r, c - nb)] });
-    let k_pp = symmetric_times_dense(k_ii.as_ref(), psi_phi.as_ref());
-    let m_pp = symmetric_times_dense(m_ii.as_ref(), psi_phi.as_ref());
-    let (k_ii_psi, k_ii_phi) = (k_pp.as_ref().subcols(0, nb), k_pp.as_ref().subcols(nb, nm));
-    let (m_ii_psi, m_ii_phi) = (m_pp.as_ref().subcols(0, nb), m_pp.as_ref().subcols(nb, nm));
+    let (k_ii_phi, m_ii_phi) =
+        rayon::join(|| symmetric_times_dense(k_ii.as_ref(), phi.as_ref()), || symmetric_times_dense(m_ii.as_ref(), phi.as_ref()));
+    let (k_ii_psi, m_ii_psi, k_ii_phi, m_ii_phi) = (k_ii_psi.as_ref(), m_ii_psi.as_ref(), k_ii_phi.as_ref(), m_ii_phi.as_ref());
     let kbb: Mat<f64> = &k_bb + k_ib.transpose() * &psi + psi.transpose() * &k_ib + psi.transpose() * k_ii_psi;
     let mbb: Mat<f64> = &m_bb + m_ib.transpose() * &psi + psi.transpose() * &m_ib + psi.transpose() * m_ii_psi;
     let kbm: Mat<f64> = k_ib.transpose() * &phi + psi.transpose() * k_ii_phi;

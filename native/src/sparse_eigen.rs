@@ -33,6 +33,7 @@ use faer::{Accum, Conj, Mat, MatMut, Par, Side};
 use nalgebra::{DMatrix, SymmetricEigen};
 
 use crate::fe::SparseMatrix;
+use crate::subtree_solve::{MIN_PARALLEL_FACTOR_NNZ, SubtreeSplit};
 
 /// Errors of the eigen-solver.
 #[derive(Debug, Clone, PartialEq)]
@@ -191,27 +192,52 @@ pub fn sparse_times_dense(a: SparseColMatRef<'_, usize, f64>, x: faer::MatRef<'_
 
 /// Y = A X for a symmetric CSC matrix with both triangles stored (dense result), as
 /// `Y[j, :] = sum_p A[i_p, j] X[i_p, :]` over column j of A (= row j): each output row is written
-/// once and X is only read, 8 columns at a time (X held row-major meanwhile).
+/// once and X is only read, 8 (or, for a remainder of up to 4, 4) columns per pass over A, X held
+/// row-major meanwhile. The rows of Y are computed in parallel (rayon) in chunks of
+/// [`SPMM_ROWS_PER_TASK`]; the result does not depend on the thread count.
 pub fn symmetric_times_dense(a: SparseColMatRef<'_, usize, f64>, x: faer::MatRef<'_, f64>) -> Mat<f64> {
-    const W: usize = 8;
     let (n, k) = (a.ncols(), x.ncols());
-    let mut y = Mat::<f64>::zeros(a.nrows(), k);
     if a.nrows() != n {
         return sparse_times_dense(a, x);
     }
-    let ri = a.symbolic().row_idx();
-    let val = a.val();
+    let mut y = Mat::<f64>::zeros(n, k);
+    let mut c0 = 0;
+    while c0 < k {
+        let w = if k - c0 > 4 {
+            symmetric_times_dense_pass::<8>(a, x, c0, y.as_mut())
+        } else {
+            symmetric_times_dense_pass::<4>(a, x, c0, y.as_mut())
+        };
+        c0 += w;
+    }
+    y
+}
+
+/// Output rows per parallel task of [`symmetric_times_dense`] (a few hundred kB of A per task).
+const SPMM_ROWS_PER_TASK: usize = 2048;
+
+/// One pass of [`symmetric_times_dense`] over A for the columns `c0..c0 + W` of X (fewer at the
+/// end); returns the number of columns done.
+fn symmetric_times_dense_pass<const W: usize>(
+    a: SparseColMatRef<'_, usize, f64>,
+    x: faer::MatRef<'_, f64>,
+    c0: usize,
+    mut y: MatMut<'_, f64>,
+) -> usize {
+    use rayon::prelude::*;
+    let n = a.ncols();
+    let w = W.min(x.ncols() - c0);
     let mut xt = vec![0.0; n * W];
-    let mut yt = vec![0.0; n * W];
-    for c0 in (0..k).step_by(W) {
-        let w = W.min(k - c0);
-        xt.iter_mut().for_each(|v| *v = 0.0);
-        for c in 0..w {
-            for (j, v) in x.col(c0 + c).iter().enumerate() {
-                xt[j * W + c] = *v;
-            }
+    for c in 0..w {
+        for (j, v) in x.col(c0 + c).iter().enumerate() {
+            xt[j * W + c] = *v;
         }
-        for (j, yj) in yt.chunks_exact_mut(W).enumerate() {
+    }
+    let mut yt = vec![0.0; n * W];
+    let (ri, val) = (a.symbolic().row_idx(), a.val());
+    yt.par_chunks_mut(W * SPMM_ROWS_PER_TASK).enumerate().for_each(|(t, rows)| {
+        for (r, yj) in rows.chunks_exact_mut(W).enumerate() {
+            let j = t * SPMM_ROWS_PER_TASK + r;
             let mut acc = [0.0f64; W];
             for p in a.symbolic().col_range(j) {
                 let v = val[p];
@@ -226,13 +252,13 @@ pub fn symmetric_times_dense(a: SparseColMatRef<'_, usize, f64>, x: faer::MatRef
             }
             yj.copy_from_slice(&acc);
         }
-        for c in 0..w {
-            for (j, v) in y.col_mut(c0 + c).iter_mut().enumerate() {
-                *v = yt[j * W + c];
-            }
+    });
+    for c in 0..w {
+        for (j, v) in y.as_mut().col_mut(c0 + c).iter_mut().enumerate() {
+            *v = yt[j * W + c];
         }
     }
-    y
+    w
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -251,12 +277,14 @@ pub struct ShiftedPencil {
     k_val: Vec<f64>,
     m_val: Vec<f64>,
     symbolic: Arc<SymbolicCholesky<usize>>,
+    split: Arc<Option<SubtreeSplit>>,
 }
 
 /// Numeric `L D L'` factorization of `K - sigma M` (shares the pencil's symbolic analysis).
 #[derive(Debug, Clone)]
 pub struct ShiftedFactor {
     symbolic: Arc<SymbolicCholesky<usize>>,
+    split: Arc<Option<SubtreeSplit>>,
     values: Vec<f64>,
     /// The shift sigma [rad^2/s^2].
     pub shift: f64,
@@ -270,6 +298,12 @@ const NONE: usize = usize::MAX;
 impl ShiftedPencil {
     /// Builds the union pattern and its symbolic factorization (AMD fill-reducing ordering).
     pub fn new(k: &SparseMatrix, m: &SparseMatrix) -> Result<Self, EigenError> {
+        Self::with_ordering(k, m, None)
+    }
+
+    /// As [`ShiftedPencil::new`] with a given fill-reducing ordering (`order[new] = old`), e.g.
+    /// a nested dissection; `None`: AMD.
+    pub fn with_ordering(k: &SparseMatrix, m: &SparseMatrix, order: Option<&[usize]>) -> Result<Self, EigenError> {
         let n = k.nrows();
         if n == 0 || k.ncols() != n || m.nrows() != n || m.ncols() != n {
             return Err(EigenError::Dimension(format!("K {}x{}, M {}x{}", k.nrows(), k.ncols(), m.nrows(), m.ncols())));
@@ -329,7 +363,25 @@ impl ShiftedPencil {
             col_ptr.push(row_idx.len());
         }
         let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-        let symbolic = factorize_symbolic_cholesky(sym, Side::Lower, SymmetricOrdering::Amd, CholeskySymbolicParams::default())
+        let inverse: Vec<usize>;
+        let ordering = match order {
+            Some(fwd) => {
+                if fwd.len() != n {
+                    return Err(EigenError::Dimension(format!("ordering of length {} for {n} equations", fwd.len())));
+                }
+                let mut inv = vec![NONE; n];
+                for (new, &old) in fwd.iter().enumerate() {
+                    match inv.get_mut(old) {
+                        Some(slot) if *slot == NONE => *slot = new,
+                        _ => return Err(EigenError::Dimension(format!("ordering is not a permutation (entry {old})"))),
+                    }
+                }
+                inverse = inv;
+                SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(fwd, &inverse, n))
+            }
+            None => SymmetricOrdering::Amd,
+        };
+        let symbolic = factorize_symbolic_cholesky(sym, Side::Lower, ordering, CholeskySymbolicParams::default())
             .map_err(|e| EigenError::Factorization(format!("{e:?}")))?;
         Ok(ShiftedPencil {
             n,
@@ -339,6 +391,10 @@ impl ShiftedPencil {
             m_src,
             k_val: k.val().to_vec(),
             m_val: m.val().to_vec(),
+            split: Arc::new(match symbolic.raw() {
+                SymbolicCholeskyRaw::Supernodal(s) => SubtreeSplit::new(s, MIN_PARALLEL_FACTOR_NNZ),
+                SymbolicCholeskyRaw::Simplicial(_) => None,
+            }),
             symbolic: Arc::new(symbolic),
         })
     }
@@ -385,7 +441,14 @@ impl ShiftedPencil {
             return Err(EigenError::Factorization(format!("zero or non-finite pivot at sigma = {sigma:e}")));
         }
         let negative_pivots = diag.iter().filter(|d| **d < 0.0).count();
-        Ok(ShiftedFactor { symbolic: self.symbolic.clone(), values, shift: sigma, negative_pivots, par })
+        Ok(ShiftedFactor {
+            symbolic: self.symbolic.clone(),
+            split: self.split.clone(),
+            values,
+            shift: sigma,
+            negative_pivots,
+            par,
+        })
     }
 }
 
@@ -413,8 +476,35 @@ fn ldlt_diagonal(symbolic: &SymbolicCholesky<usize>, values: &[f64]) -> Vec<f64>
 }
 
 impl ShiftedFactor {
-    /// Solves `(K - sigma M) X = B` in place (multi-RHS).
+    /// Solves `(K - sigma M) X = B` in place (multi-RHS). Large supernodal factors whose
+    /// elimination tree splits into two balanced subtrees are solved on two threads
+    /// ([`SubtreeSplit`]), others by faer's solve with the factor's parallelism.
     pub fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
+        match self.split.as_ref() {
+            Some(split) => self.solve_split(split, rhs),
+            None => self.solve_faer(rhs),
+        }
+    }
+
+    /// [`ShiftedFactor::solve_in_place`] by the two-thread subtree solve (falls back to faer's
+    /// solve for a simplicial factor).
+    fn solve_split(&self, split: &SubtreeSplit, mut rhs: MatMut<'_, f64>) {
+        let (SymbolicCholeskyRaw::Supernodal(sym), Some(perm)) = (self.symbolic.raw(), self.symbolic.perm()) else {
+            return self.solve_faer(rhs);
+        };
+        // the factor is of P A P' with (P x)[i] = x[fwd[i]]
+        let (fwd, _) = perm.arrays();
+        let mut x = Mat::<f64>::from_fn(rhs.nrows(), rhs.ncols(), |i, j| rhs[(fwd[i], j)]);
+        split.solve_in_place(SupernodalLdltRef::new(sym, &self.values), x.as_mut());
+        for j in 0..rhs.ncols() {
+            for (i, &f) in fwd.iter().enumerate() {
+                rhs[(f, j)] = x[(i, j)];
+            }
+        }
+    }
+
+    /// faer's (single-task unless `par` says otherwise) supernodal or simplicial solve.
+    fn solve_faer(&self, rhs: MatMut<'_, f64>) {
         let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(rhs.ncols(), self.par));
         LdltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(Conj::No, rhs, self.par, MemStack::new(&mut mem));
     }
@@ -491,8 +581,8 @@ fn dense_selected(k: &SparseMatrix, m: &SparseMatrix, opts: &EigenOptions) -> Re
 }
 
 fn residuals(k: &SparseMatrix, m: &SparseMatrix, lambda: &[f64], v: &Mat<f64>, sigma: f64) -> Vec<f64> {
-    let kv = symmetric_times_dense(k.as_ref(), v.as_ref());
-    let mv = symmetric_times_dense(m.as_ref(), v.as_ref());
+    let (kv, mv) =
+        rayon::join(|| symmetric_times_dense(k.as_ref(), v.as_ref()), || symmetric_times_dense(m.as_ref(), v.as_ref()));
     (0..lambda.len())
         .map(|c| {
             let (kx, mx) = (kv.col(c), mv.col(c));
@@ -625,6 +715,7 @@ pub fn solve_with_pencil(
             let wanted: Vec<usize> = order.iter().copied().filter(|&i| lam(i) >= lo && lam(i) <= hi).take(want).collect();
             let n_conv = wanted.iter().take_while(|&&i| conv(i)).count();
             best_converged = best_converged.max(n_conv);
+
             // in range mode without a Sturm count, also require a converged Ritz value beyond hi
             let beyond = !range_mode || expected_in_range.is_some() || order.iter().any(|&i| lam(i) > hi && conv(i));
             let last = exhausted;
@@ -640,10 +731,11 @@ pub fn solve_with_pencil(
                     q.as_ref().subcols(0, m_now),
                     s.as_ref(),
                     1.0,
-                    Par::Seq,
+                    Par::rayon(0),
                 );
                 let res = residuals(k, m, &eigenvalues, &vectors, sigma);
                 let ok = res.iter().all(|r| *r <= opts.tolerance);
+
                 if ok || last {
                     check_residuals(&res, opts.tolerance)?;
                     if let Some(e) = expected_in_range {
@@ -667,7 +759,9 @@ pub fn solve_with_pencil(
 }
 
 /// Block size of the Lanczos recurrence for `want` pairs: a multi-RHS solve with a few columns
-/// costs little more than a single one (the factor is read once), so blocks cut the solve time.
+/// costs little more than a single one (the factor is read once), so blocks cut the solve time;
+/// larger blocks need larger bases, though (benchmark tube, 20 modes: block 5 converged with 100
+/// vectors, blocks 8, 10, 16, 20 with 128, 150, 192, 220 and took longer in all).
 fn lanczos_block_size(want: usize) -> usize {
     want.div_ceil(4).clamp(1, 8)
 }
@@ -709,17 +803,14 @@ fn extend_basis(
         // pass 1 against the last two blocks (the block three-term recurrence), pass 2 against all
         let nl = len - local_from;
         let (ql, mql) = (q.subcols(local_from, nl), mq.subcols(local_from, nl));
-        let mut c = Mat::<f64>::zeros(nl, pb);
-        faer::linalg::matmul::matmul(c.as_mut(), Accum::Replace, mql.transpose(), w.as_ref(), 1.0, Par::Seq);
-        faer::linalg::matmul::matmul(w.as_mut(), Accum::Add, ql, c.as_ref(), -1.0, Par::Seq);
+        let c = tall_gram(mql, w.as_ref());
+        tall_subtract_product(w.as_mut(), None, ql, mql, c.as_ref());
         c_total.as_mut().subrows_mut(local_from, nl).copy_from(&c);
         // M W once, after the big cancellation of pass 1; later passes remove little and update it
         mw = symmetric_times_dense(m.as_ref(), w.as_ref());
         for _ in 0..3 {
-            let mut c = Mat::<f64>::zeros(len, pb);
-            faer::linalg::matmul::matmul(c.as_mut(), Accum::Replace, mq.transpose(), w.as_ref(), 1.0, Par::Seq);
-            faer::linalg::matmul::matmul(w.as_mut(), Accum::Add, q, c.as_ref(), -1.0, Par::Seq);
-            faer::linalg::matmul::matmul(mw.as_mut(), Accum::Add, mq, c.as_ref(), -1.0, Par::Seq);
+            let c = tall_gram(mq, w.as_ref());
+            tall_subtract_product(w.as_mut(), Some(mw.as_mut()), q, mq, c.as_ref());
             c_total += &c;
             // "twice is enough" (Parlett 1998, section 6.9): repeat when the pass removed more
             // than half of a column's remaining M-norm
@@ -794,7 +885,51 @@ fn extend_basis(
 }
 
 fn dot_col(a: faer::MatRef<'_, f64>, b: faer::MatRef<'_, f64>, ca: usize, cb: usize) -> f64 {
-    a.col(ca).iter().zip(b.col(cb).iter()).map(|(x, y)| x * y).sum()
+    faer::linalg::matmul::dot::inner_prod(a.col(ca).transpose(), Conj::No, b.col(cb), Conj::No)
+}
+
+/// Rows per parallel task of the tall-skinny products [`tall_gram`], [`tall_subtract_product`]
+/// (the row blocks of the basis stay in cache while they are used).
+const TALL_ROWS_PER_TASK: usize = 4096;
+
+/// `A' B` for tall A (n x l) and B (n x p): row blocks in parallel (rayon), partial products
+/// summed (blocks of equal size, so the result does not depend on the thread count).
+fn tall_gram(a: faer::MatRef<'_, f64>, b: faer::MatRef<'_, f64>) -> Mat<f64> {
+    use rayon::prelude::*;
+    let (l, p) = (a.ncols(), b.ncols());
+    let partial: Vec<Mat<f64>> = a
+        .par_row_chunks(TALL_ROWS_PER_TASK)
+        .zip(b.par_row_chunks(TALL_ROWS_PER_TASK))
+        .map(|(ab, bb)| {
+            let mut c = Mat::<f64>::zeros(l, p);
+            faer::linalg::matmul::matmul(c.as_mut(), Accum::Replace, ab.transpose(), bb, 1.0, Par::Seq);
+            c
+        })
+        .collect();
+    let mut c = Mat::<f64>::zeros(l, p);
+    for part in &partial {
+        c += part;
+    }
+    c
+}
+
+/// `W -= Q C` and, if given, `MW -= MQ C` (Q, MQ: n x l, C: l x p), row blocks in parallel.
+fn tall_subtract_product(
+    w: MatMut<'_, f64>,
+    mw: Option<MatMut<'_, f64>>,
+    q: faer::MatRef<'_, f64>,
+    mq: faer::MatRef<'_, f64>,
+    c: faer::MatRef<'_, f64>,
+) {
+    use rayon::prelude::*;
+    w.par_row_chunks_mut(TALL_ROWS_PER_TASK).zip(q.par_row_chunks(TALL_ROWS_PER_TASK)).for_each(|(wb, qb)| {
+        faer::linalg::matmul::matmul(wb, Accum::Add, qb, c, -1.0, Par::Seq);
+    });
+    if let Some(mw) = mw {
+        mw.par_row_chunks_mut(TALL_ROWS_PER_TASK).zip(mq.par_row_chunks(TALL_ROWS_PER_TASK)).for_each(|(wb, qb)| {
+            faer::linalg::matmul::matmul(wb, Accum::Add, qb, c, -1.0, Par::Seq);
+        });
+    }
 }
 
 /// Column `dst` of `a` += s * column `src` of `a`.
@@ -971,6 +1106,56 @@ mod tests {
         assert!((f[8] - 50.0).abs() < 1e-9);
         let d = solve_generalized(&k, &m, &EigenOptions { dense_below: 100, ..opts }).expect("dense");
         assert_eq!(d.eigenvalues.len(), 9);
+    }
+
+    /// The two-thread subtree solve against faer's own supernodal solve and the residual, on a
+    /// 3-D 27-point grid pencil ordered by nested dissection (split forced: the grid is below the
+    /// size at which solves use it by default).
+    #[test]
+    fn subtree_solve_equals_faer_solve() {
+        let (nx, ny, nz) = (18usize, 12usize, 10usize);
+        let n = nx * ny * nz;
+        let id = |i: usize, j: usize, l: usize| (i * ny + j) * nz + l;
+        let (mut tk, mut tm) = (Vec::new(), Vec::new());
+        for i in 0..nx {
+            for j in 0..ny {
+                for l in 0..nz {
+                    let mut count = 0.0;
+                    for (a, b, c) in (0..27).map(|t| (i + t / 9, j + (t / 3) % 3, l + t % 3)) {
+                        // neighbours at offsets -1..=1 (shifted by one to stay unsigned)
+                        if a == 0 || b == 0 || c == 0 || a > nx || b > ny || c > nz || (a, b, c) == (i + 1, j + 1, l + 1) {
+                            continue;
+                        }
+                        let q = id(a - 1, b - 1, c - 1);
+                        tk.push(Triplet::new(id(i, j, l), q, -1.0 - 0.01 * (((q + id(i, j, l)) % 7) as f64)));
+                        tm.push(Triplet::new(id(i, j, l), q, 0.01));
+                        count += 1.0;
+                    }
+                    tk.push(Triplet::new(id(i, j, l), id(i, j, l), 1.2 * count + 1.0));
+                    tm.push(Triplet::new(id(i, j, l), id(i, j, l), 1.0));
+                }
+            }
+        }
+        let k = SparseMatrix::try_new_from_triplets(n, n, &tk).expect("k");
+        let m = SparseMatrix::try_new_from_triplets(n, n, &tm).expect("m");
+        let coords: Vec<[f64; 3]> = (0..n).map(|p| [(p / (ny * nz)) as f64, ((p / nz) % ny) as f64, (p % nz) as f64]).collect();
+        let order = crate::nested_dissection::geometric_nested_dissection(&k, &coords, 16);
+        let pencil = ShiftedPencil::with_ordering(&k, &m, Some(&order)).expect("pencil");
+        let fac = pencil.factor(0.5, Par::Seq).expect("factor");
+        let SymbolicCholeskyRaw::Supernodal(sym) = fac.symbolic.raw() else {
+            panic!("expected a supernodal factor");
+        };
+        let split = SubtreeSplit::new(sym, 0).expect("a nested dissection tree splits");
+        let b = Mat::<f64>::from_fn(n, 3, |i, j| ((i * 31 + j * 17) % 23) as f64 - 11.0);
+        let (mut xs, mut xf) = (b.clone(), b.clone());
+        fac.solve_split(&split, xs.as_mut());
+        fac.solve_faer(xf.as_mut());
+        let scale = xf.norm_max();
+        assert!((&xs - &xf).norm_max() <= 1e-12 * scale, "split {} vs faer", (&xs - &xf).norm_max());
+        // residual of (K - 0.5 M) x = b
+        let (kx, mx) = (symmetric_times_dense(k.as_ref(), xs.as_ref()), symmetric_times_dense(m.as_ref(), xs.as_ref()));
+        let r = &kx - &mx * faer::Scale(0.5) - &b;
+        assert!(r.norm_max() <= 1e-12 * b.norm_max() * scale.max(1.0), "residual {}", r.norm_max());
     }
 
     #[test]
