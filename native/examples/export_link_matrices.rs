@@ -10,9 +10,9 @@ use std::io::Write;
 use std::time::Instant;
 
 use faer::Par;
-use robomach::craig_bampton::{CraigBamptonOptions, LinkModel, craig_bampton, interior_pencil, partition};
+use robomach::craig_bampton::{CraigBamptonOptions, LinkModel, craig_bampton, interior_ordering, partition};
 use robomach::fe::{DofMap, SparseMatrix, assemble};
-use robomach::sparse_eigen::{EigenOptions, ModeSelection, solve_with_pencil};
+use robomach::sparse_eigen::{EigenOptions, ModeSelection, ShiftedPencil, solve_with_pencil};
 
 fn write_mm(path: &std::path::Path, a: &SparseMatrix) -> std::io::Result<()> {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
@@ -57,7 +57,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (kii, _, _) = partition(&k, map.n_boundary)?;
     let (mii, _, _) = partition(&m, map.n_boundary)?;
     let (t1, c1) = (Instant::now(), cpu_s());
-    let pencil = interior_pencil(&link.mesh, &map, &kii, &mii)?;
+    let pencil = ShiftedPencil::with_ordering(&kii, &mii, Some(&interior_ordering(&link.mesh, &map, &kii)))?;
     let fac = pencil.factor(0.0, Par::Seq)?;
     let c_fac = cpu_s() - c1;
     let pairs = solve_with_pencil(

@@ -9,7 +9,7 @@
 use std::time::Instant;
 
 use faer::Par;
-use robomach::craig_bampton::{CraigBamptonOptions, LinkModel, craig_bampton, interior_pencil, partition};
+use robomach::craig_bampton::{CraigBamptonOptions, LinkModel, craig_bampton, interior_ordering, partition};
 use robomach::fe::{DofMap, assemble};
 use robomach::sparse_eigen::{EigenOptions, ModeSelection, ShiftedPencil, solve_with_pencil, symmetric_times_dense};
 
@@ -62,8 +62,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let ((k_ii, k_ib, _), (m_ii, _, _)) = (kp?, mp?);
     sw.lap("partition (K, M in parallel)");
     println!("  n = {}, interior {}, nnz(K) = {}", map.n_equations, k_ii.nrows(), k.val().len());
-    let pencil = interior_pencil(&link.mesh, &map, &k_ii, &m_ii)?;
-    sw.lap("pencil: nested dissection + union pattern + symbolic");
+    let order = interior_ordering(&link.mesh, &map, &k_ii);
+    sw.lap("nested dissection ordering");
+    let pencil = ShiftedPencil::with_ordering(&k_ii, &m_ii, Some(&order))?;
+    sw.lap("pencil: union pattern + symbolic");
     println!("  nnz(L) = {} (AMD: {})", pencil.factor_nnz(), ShiftedPencil::new(&k_ii, &m_ii)?.factor_nnz());
     sw.lap("  (AMD symbolic, for comparison only)");
     let fac = pencil.factor(0.0, Par::Seq)?;

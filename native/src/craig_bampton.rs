@@ -4,12 +4,18 @@
 //! Structural Dynamics* (2nd ed., 2006), section 18.3. The link's FE model is partitioned into
 //! boundary DOFs b (6 per interface node at a joint axis, tied to the surrounding FE nodes by a
 //! rigid spider, see [`crate::fe::Interface`]) and interior DOFs i:
-//! - constraint modes `Psi = -K_ii^-1 K_ib` (one sparse `L D L'` factorization, one multi-RHS solve);
+//! - constraint modes `Psi = -K_ii^-1 K_ib` (one sparse `L D L'` factorization of `K_ii` in a
+//!   nested dissection order of the interior nodes, see [`interior_ordering`]; one multi-RHS solve);
 //! - fixed-interface normal modes `K_ii Phi = M_ii Phi Lambda`, `Phi' M_ii Phi = I`, those with a
 //!   natural frequency up to the user limit (shift-invert Lanczos reusing the same factorization);
 //! - basis `T = [[I, 0], [Psi, Phi]]` (Craig & Kurdila Eq. 18.31), reduced `M_r = T' M T`,
 //!   `K_r = T' K T` (Eq. 18.33): `K_r = diag(K_bb + K_bi Psi, Lambda)` up to round-off, and
 //!   `M_r = [[M_bb_hat, M_bm], [M_mb, I]]`.
+//!
+//! The constraint modes and the Lanczos iteration for the normal modes run side by side on the
+//! rayon pool (both only read the factor). Benchmark: the ~100,000-DOF box tube with 20 modes
+//! (`cargo run --release -p robomach --example profile_craig_bampton`, figures in
+//! `native/benches/craig_bampton.rs`).
 //!
 //! Reduced coordinates `q = [u_b; eta]`: the 6 DOFs (u_x, u_y, u_z [m], theta_x, theta_y, theta_z
 //! [rad]) of each interface in interface order, then the modal amplitudes eta (M-normalised, so
@@ -217,13 +223,13 @@ fn interior_positions(mesh: &FeModel, map: &DofMap) -> Vec<[f64; 3]> {
     pos
 }
 
-/// The pencil `K_ii - sigma M_ii` of the fixed-interface problem with its symbolic
-/// factorization, ordered by geometric nested dissection of the interior node positions
-/// ([`geometric_nested_dissection`]; on the 100,000-DOF benchmark tube 24 % less fill than AMD
-/// and 45 % less factorization time). `k_ii`, `m_ii`: the interior blocks from [`partition`].
-pub fn interior_pencil(mesh: &FeModel, map: &DofMap, k_ii: &SparseMatrix, m_ii: &SparseMatrix) -> Result<ShiftedPencil, CbError> {
-    let order = geometric_nested_dissection(k_ii, &interior_positions(mesh, map), ND_LEAF);
-    Ok(ShiftedPencil::with_ordering(k_ii, m_ii, Some(&order))?)
+/// Fill-reducing ordering (`order[new] = old`) of the interior equations for the factorization
+/// of `K_ii - sigma M_ii` ([`ShiftedPencil::with_ordering`]): geometric nested dissection of the
+/// interior node positions ([`geometric_nested_dissection`]; on the 100,000-DOF benchmark tube
+/// 24 % less fill than AMD and 40 % less factorization time). `k_ii`: the interior block from
+/// [`partition`] (its pattern is that of `M_ii` too).
+pub fn interior_ordering(mesh: &FeModel, map: &DofMap, k_ii: &SparseMatrix) -> Vec<usize> {
+    geometric_nested_dissection(k_ii, &interior_positions(mesh, map), ND_LEAF)
 }
 
 /// Craig-Bampton reduction of `link` (see the module documentation). The interior stiffness
@@ -239,10 +245,12 @@ pub fn craig_bampton(link: &LinkModel, opts: &CraigBamptonOptions) -> Result<Sup
     if n == nb {
         return Err(CbError::Invalid("the model has no interior DOF".into()));
     }
-    let (kp, mp) = rayon::join(|| partition(&k, nb), || partition(&m, nb));
-    let ((k_ii, k_ib, k_bb), (m_ii, m_ib, m_bb)) = (kp?, mp?);
+    // the ordering needs only K_ii's pattern: it runs next to the partition of M
+    let (kp, mp) =
+        rayon::join(|| partition(&k, nb).map(|kp| (interior_ordering(&link.mesh, &map, &kp.0), kp)), || partition(&m, nb));
+    let ((order, (k_ii, k_ib, k_bb)), (m_ii, m_ib, m_bb)) = (kp?, mp?);
     drop((k, m));
-    let pencil = interior_pencil(&link.mesh, &map, &k_ii, &m_ii)?;
+    let pencil = ShiftedPencil::with_ordering(&k_ii, &m_ii, Some(&order))?;
     let fac = pencil.factor(0.0, opts.par)?;
     if fac.negative_pivots > 0 {
         return Err(CbError::Invalid("K_ii is not positive definite (link not held by its interfaces)".into()));

@@ -12,9 +12,12 @@
 //! of s_i, Grimes et al. Eq. 2.4) stops the iteration, then every returned pair is checked on the
 //! original pencil (see [`EigenPairs::residuals`]).
 //!
-//! `K - sigma M` is factorized by faer's sparse `L D L'` (supernodal or simplicial, AMD ordering).
-//! The symbolic analysis of the union pattern of K and M is computed once in [`ShiftedPencil`]
-//! and reused by every numeric factorization (other shifts, Sturm counts, multi-RHS solves).
+//! `K - sigma M` is factorized by faer's sparse `L D L'` (supernodal or simplicial; AMD ordering,
+//! or one given by the caller such as [`crate::nested_dissection`]). The symbolic analysis of the
+//! union pattern of K and M is computed once in [`ShiftedPencil`] and reused by every numeric
+//! factorization (other shifts, Sturm counts, multi-RHS solves). Large factors whose elimination
+//! tree splits into two balanced subtrees are solved on two threads ([`crate::subtree_solve`]);
+//! the M products and the reorthogonalization run on the rayon pool too.
 //! Sylvester's law of inertia (the number of negative pivots of `K - mu M` equals the number of
 //! eigenvalues below mu; Parlett, *The Symmetric Eigenvalue Problem*, 1998, Thm. 3.3.1) checks
 //! that no eigenvalue in the requested range was missed.
