@@ -256,8 +256,8 @@ pub fn craig_bampton(link: &LinkModel, opts: &CraigBamptonOptions) -> Result<Sup
         return Err(CbError::Invalid("K_ii is not positive definite (link not held by its interfaces)".into()));
     }
     // constraint modes Psi = -K_ii^-1 K_ib with their products K_ii Psi, M_ii Psi, next to the
-    // fixed-interface normal modes (same factorization, shift 0): the two are independent, and
-    // the Lanczos solves leave the second core idle
+    // fixed-interface normal modes (same factorization, shift 0): the two are independent and
+    // share the rayon pool
     let constraint_modes = || {
         let mut psi = -&k_ib;
         fac.solve_in_place(psi.as_mut());
