@@ -4,12 +4,18 @@
 //! Structural Dynamics* (2nd ed., 2006), section 18.3. The link's FE model is partitioned into
 //! boundary DOFs b (6 per interface node at a joint axis, tied to the surrounding FE nodes by a
 //! rigid spider, see [`crate::fe::Interface`]) and interior DOFs i:
-//! - constraint modes `Psi = -K_ii^-1 K_ib` (one sparse `L D L'` factorization, one multi-RHS solve);
+//! - constraint modes `Psi = -K_ii^-1 K_ib` (one sparse `L D L'` factorization of `K_ii` in a
+//!   nested dissection order of the interior nodes, see [`interior_ordering`]; one multi-RHS solve);
 //! - fixed-interface normal modes `K_ii Phi = M_ii Phi Lambda`, `Phi' M_ii Phi = I`, those with a
 //!   natural frequency up to the user limit (shift-invert Lanczos reusing the same factorization);
 //! - basis `T = [[I, 0], [Psi, Phi]]` (Craig & Kurdila Eq. 18.31), reduced `M_r = T' M T`,
 //!   `K_r = T' K T` (Eq. 18.33): `K_r = diag(K_bb + K_bi Psi, Lambda)` up to round-off, and
 //!   `M_r = [[M_bb_hat, M_bm], [M_mb, I]]`.
+//!
+//! The constraint modes and the Lanczos iteration for the normal modes run side by side on the
+//! rayon pool (both only read the factor). Benchmark: the ~100,000-DOF box tube with 20 modes
+//! (`cargo run --release -p robomach --example profile_craig_bampton`, figures in
+//! `native/benches/craig_bampton.rs`).
 //!
 //! Reduced coordinates `q = [u_b; eta]`: the 6 DOFs (u_x, u_y, u_z [m], theta_x, theta_y, theta_z
 //! [rad]) of each interface in interface order, then the modal amplitudes eta (M-normalised, so
@@ -22,7 +28,8 @@ use faer::{Mat, Par};
 use nalgebra::{DMatrix, Matrix3, Matrix6};
 use serde::{Deserialize, Serialize};
 
-use crate::fe::{DofMap, FeError, FeModel, Interface, SparseMatrix, assemble};
+use crate::fe::{DofMap, DofTarget, FeError, FeModel, Interface, SparseMatrix, assemble};
+use crate::nested_dissection::geometric_nested_dissection;
 use crate::sparse_eigen::{EigenError, EigenOptions, ModeSelection, ShiftedPencil, solve_with_pencil, symmetric_times_dense};
 
 /// Errors of the reduction and of superelement loading.
@@ -252,6 +259,37 @@ fn skew(r: [f64; 3]) -> Matrix3<f64> {
     Matrix3::new(0.0, -r[2], r[1], r[2], 0.0, -r[0], -r[1], r[0], 0.0)
 }
 
+/// Leaf size of the nested dissection ordering of `K_ii`: sets of up to this many equations are
+/// not split further (smaller leaves add tiny supernodes; 64 gave the least factorization time on
+/// the benchmark tube, with 24 % less fill than AMD).
+const ND_LEAF: usize = 64;
+
+/// Position [m] of the node of each interior equation (equation `nb + i` at index i); interior
+/// equations are free node DOFs, never tied to an interface.
+fn interior_positions(mesh: &FeModel, map: &DofMap) -> Vec<[f64; 3]> {
+    let nb = map.n_boundary;
+    let mut pos = vec![[0.0; 3]; map.n_equations - nb];
+    for (node, targets) in map.targets.iter().enumerate() {
+        for t in targets {
+            if let DofTarget::Free(i) = t {
+                if let (Some(p), Some(x)) = (i.checked_sub(nb).and_then(|j| pos.get_mut(j)), mesh.nodes.get(node)) {
+                    *p = *x;
+                }
+            }
+        }
+    }
+    pos
+}
+
+/// Fill-reducing ordering (`order[new] = old`) of the interior equations for the factorization
+/// of `K_ii - sigma M_ii` ([`ShiftedPencil::with_ordering`]): geometric nested dissection of the
+/// interior node positions ([`geometric_nested_dissection`]; on the 100,000-DOF benchmark tube
+/// 24 % less fill than AMD and 40 % less factorization time). `k_ii`: the interior block from
+/// [`partition`] (its pattern is that of `M_ii` too).
+pub fn interior_ordering(mesh: &FeModel, map: &DofMap, k_ii: &SparseMatrix) -> Vec<usize> {
+    geometric_nested_dissection(k_ii, &interior_positions(mesh, map), ND_LEAF)
+}
+
 /// Craig-Bampton reduction of `link` (see the module documentation). The interior stiffness
 /// `K_ii` must be positive definite (the link is fully held when its interfaces are fixed).
 pub fn craig_bampton(link: &LinkModel, opts: &CraigBamptonOptions) -> Result<Superelement, CbError> {
@@ -265,19 +303,32 @@ pub fn craig_bampton(link: &LinkModel, opts: &CraigBamptonOptions) -> Result<Sup
     if n == nb {
         return Err(CbError::Invalid("the model has no interior DOF".into()));
     }
-    let (k_ii, k_ib, k_bb) = partition(&k, nb)?;
-    let (m_ii, m_ib, m_bb) = partition(&m, nb)?;
+    // the ordering needs only K_ii's pattern: it runs next to the partition of M
+    let (kp, mp) =
+        rayon::join(|| partition(&k, nb).map(|kp| (interior_ordering(&link.mesh, &map, &kp.0), kp)), || partition(&m, nb));
+    let ((order, (k_ii, k_ib, k_bb)), (m_ii, m_ib, m_bb)) = (kp?, mp?);
     drop((k, m));
-    let pencil = ShiftedPencil::new(&k_ii, &m_ii)?;
+    let pencil = ShiftedPencil::with_ordering(&k_ii, &m_ii, Some(&order))?;
     let fac = pencil.factor(0.0, opts.par)?;
     if fac.negative_pivots > 0 {
         return Err(CbError::Invalid("K_ii is not positive definite (link not held by its interfaces)".into()));
     }
-    // constraint modes Psi = -K_ii^-1 K_ib
-    let mut psi = -&k_ib;
-    fac.solve_in_place(psi.as_mut());
-    // fixed-interface normal modes (same factorization, shift 0)
-    let (phi, lambda) = if opts.max_modes > 0 {
+    // constraint modes Psi = -K_ii^-1 K_ib with their products K_ii Psi, M_ii Psi, next to the
+    // fixed-interface normal modes (same factorization, shift 0): the two are independent and
+    // share the rayon pool
+    let constraint_modes = || {
+        let mut psi = -&k_ib;
+        fac.solve_in_place(psi.as_mut());
+        let (k_ii_psi, m_ii_psi) = rayon::join(
+            || symmetric_times_dense(k_ii.as_ref(), psi.as_ref()),
+            || symmetric_times_dense(m_ii.as_ref(), psi.as_ref()),
+        );
+        (psi, k_ii_psi, m_ii_psi)
+    };
+    let normal_modes = || -> Result<(Mat<f64>, Vec<f64>), CbError> {
+        if opts.max_modes == 0 {
+            return Ok((Mat::zeros(n - nb, 0), Vec::new()));
+        }
         let eo = EigenOptions {
             selection: ModeSelection::FrequencyRange { f_min_hz: 0.0, f_max_hz: opts.f_max_hz, max_modes: opts.max_modes },
             shift: 0.0,
@@ -288,19 +339,15 @@ pub fn craig_bampton(link: &LinkModel, opts: &CraigBamptonOptions) -> Result<Sup
         let eo =
             if opts.f_max_hz.is_finite() { eo } else { EigenOptions { selection: ModeSelection::Lowest(opts.max_modes), ..eo } };
         let pairs = solve_with_pencil(&pencil, &k_ii, &m_ii, &eo, Some(&fac))?;
-        (pairs.vectors, pairs.eigenvalues)
-    } else {
-        (Mat::zeros(n - nb, 0), Vec::new())
+        Ok((pairs.vectors, pairs.eigenvalues))
     };
+    let ((psi, k_ii_psi, m_ii_psi), modes) = rayon::join(constraint_modes, normal_modes);
+    let (phi, lambda) = modes?;
     let nm = lambda.len();
     // reduced matrices, T' A T block by block
-    // one pass over K_ii and one over M_ii for [Psi, Phi]
-    let nbm = nb + nm;
-    let psi_phi = Mat::<f64>::from_fn(n - nb, nbm, |r, c| if c < nb { psi[(r, c)] } else { phi[(r, c - nb)] });
-    let k_pp = symmetric_times_dense(k_ii.as_ref(), psi_phi.as_ref());
-    let m_pp = symmetric_times_dense(m_ii.as_ref(), psi_phi.as_ref());
-    let (k_ii_psi, k_ii_phi) = (k_pp.as_ref().subcols(0, nb), k_pp.as_ref().subcols(nb, nm));
-    let (m_ii_psi, m_ii_phi) = (m_pp.as_ref().subcols(0, nb), m_pp.as_ref().subcols(nb, nm));
+    let (k_ii_phi, m_ii_phi) =
+        rayon::join(|| symmetric_times_dense(k_ii.as_ref(), phi.as_ref()), || symmetric_times_dense(m_ii.as_ref(), phi.as_ref()));
+    let (k_ii_psi, m_ii_psi, k_ii_phi, m_ii_phi) = (k_ii_psi.as_ref(), m_ii_psi.as_ref(), k_ii_phi.as_ref(), m_ii_phi.as_ref());
     let kbb: Mat<f64> = &k_bb + k_ib.transpose() * &psi + psi.transpose() * &k_ib + psi.transpose() * k_ii_psi;
     let mbb: Mat<f64> = &m_bb + m_ib.transpose() * &psi + psi.transpose() * &m_ib + psi.transpose() * m_ii_psi;
     let kbm: Mat<f64> = k_ib.transpose() * &phi + psi.transpose() * k_ii_phi;
