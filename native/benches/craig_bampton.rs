@@ -13,6 +13,10 @@
 //! solve batch); under that load the two-thread wall time did not beat one thread.
 //! SciPy 1.17 `eigsh(sigma=0)` on the same K_ii, M_ii in the same run: 81.6 s CPU against 4.7 s
 //! for the Rust eigen-solution (ordering, factorization and Lanczos), frequencies equal to 6.5e-10.
+//!
+//! On the quiet 2-core machine (no other jobs, 2026-12-12 15:10 UTC): the whole reduction 3.9-4.5 s
+//! wall on two threads (5.7-6.3 s CPU), 6.0 s on one thread; `python3 bench/scipy_eigsh/compare.py`
+//! in one run: Rust Craig-Bampton 4.19 s wall, SciPy `eigsh(sigma=0)` alone 79.3 s wall (18.9x).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use robomach::craig_bampton::{CraigBamptonOptions, LinkModel, craig_bampton};
