@@ -358,7 +358,9 @@ pub fn published_pass(
 /// The published scheduling as a planner runs it: an Eq. 17 pass ([`published_pass`]) on the
 /// quasi-static prediction, the prediction repeated at the new feeds, and another pass, until
 /// the prediction has no cluster outside the band that a pass changes (every feed within 1e-9
-/// of the previous pass) or after `settings.passes` passes. `points` carry the user's initial
+/// of the previous pass) or after `settings.passes` passes. A cluster that stays below the lower
+/// limit gains +50 % of its initial feed on each pass (the text's step, repeated), up to the
+/// tool's feed-per-tooth maximum; `limited_by` says what last changed each point's feed. `points` carry the user's initial
 /// feeds [m/s]; `poses` are theirs ([`crate::quasi_static::poses_along_path`], independent of
 /// the feed).
 pub fn published_schedule(
@@ -392,7 +394,13 @@ pub fn published_schedule(
         }
         dev = crate::quasi_static::deviations(model, &current, poses, ops, &|_, _| {});
         passes.push(record(&dev, &next.feed));
-        schedule = next;
+        // What last changed each point's feed (a point a later pass leaves alone keeps its reason).
+        for (old, new) in schedule.limited_by.iter_mut().zip(&next.limited_by) {
+            if *new != FeedLimit::Unchanged {
+                *old = *new;
+            }
+        }
+        schedule.feed = next.feed;
         if !changed {
             break;
         }

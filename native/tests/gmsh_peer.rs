@@ -7,7 +7,8 @@
 //! ([`LinkModel::box_tube`], same divisions, so the same nodes and elements in another numbering)
 //! must give the same superelement: mass, interface positions, fixed-interface frequencies and the
 //! interface stiffness to 1e-8 relative. The other way round, robomach's MSH writer
-//! ([`write_msh41`]) must give a file Gmsh opens with the same nodes, elements, bounds and groups. Needs `python3` with `gmsh`; without it the test is
+//! ([`write_msh41`]) must give a file Gmsh opens with the same node and hexahedron counts, bounding box and
+//! group names. Needs `python3` with `gmsh`; without it the test is
 //! skipped, unless `ROBOMACH_REQUIRE_PEERS=1` (set by `.ci/run`).
 #![allow(clippy::unwrap_used)]
 
@@ -87,8 +88,9 @@ fn gmsh_meshed_link_reduces_like_the_same_built_in_mesh() {
     for (k, want) in [0.0, -w / 2.0, -h / 2.0, l, w / 2.0, h / 2.0].iter().enumerate() {
         assert!((v[2 + k] - want * 1e3).abs() < 1e-6, "bounding box {v:?}");
     }
-    let names = lines.next().unwrap_or_default();
-    assert!(names.contains('A') && names.contains('B') && names.contains("body"), "{names}");
+    let mut names: Vec<&str> = lines.next().unwrap_or_default().split_whitespace().collect();
+    names.sort_unstable();
+    assert_eq!(names, ["A", "B", "body"]);
     let nb = sa.n_boundary();
     let ka = sa.stiffness_matrix.view((0, 0), (nb, nb));
     let kb = sb.stiffness_matrix.view((0, 0), (nb, nb));

@@ -22,8 +22,10 @@
 //! units = "mm"                # ... in mm (default) or m
 //! material = "steel"          # steel, cast-iron, aluminium or "E_GPa,poisson,density_kg_m3"
 //! interfaces = ["A", "B"]     # physical groups at the proximal and distal joint axes
-//! modes = 6                   # fixed-interface modes (default link_modes, 4)
-//! damping_ratio = 0.02        # their modal damping (default link_damping_ratio, 0.02)
+//! modes = 6                   # fixed-interface modes (default 4, or link_modes with links = "flexible")
+//! damping_ratio = 0.02        # their modal damping (default 0.02, or link_damping_ratio)
+//! # interface nodes: the group centroids moved onto the joint axes (at most 2 mm off), or
+//! # positions = [[x, y, z], [x, y, z]] in mesh units
 //! # or: superelement = "forearm.superelement.json" (from `robomach reduce-link`)
 //! ```
 //!
@@ -31,7 +33,7 @@
 
 use crate::diagnostics::locate;
 use crate::link_meshes::{
-    LinkMeshSettings, flexible_link, load_superelement, mesh_unit_scale, reduce_mesh_file, structural_material,
+    LinkMeshSettings, flexible_link, load_superelement, mesh_unit_scale, read_link_mesh, reduce_link_model, structural_material,
 };
 use robomach::craig_bampton::CraigBamptonOptions;
 use robomach::craig_bampton::MeshInterface;
@@ -331,12 +333,9 @@ pub fn dynamics_settings(spec: &DynamicsSpec, base_dir: &Path) -> Result<Dynamic
     let mut user_links: Vec<UserLink> = Vec::new();
     for (k, l) in spec.link.iter().flatten().enumerate() {
         let u = user_link(l, k, base_dir, modes, zeta)?;
-        if let Some(other) = user_links.iter().find(|o| o.joint == u.joint) {
+        if let Some(j) = user_links.iter().position(|o| o.joint == u.joint) {
             return Err((
-                format!(
-                    "dynamics.link[{k}].joint: joint {} already has a link (dynamics.link with joint {})",
-                    u.joint, other.joint
-                ),
+                format!("dynamics.link[{k}].joint: joint {} already has a link (dynamics.link[{j}])", u.joint),
                 Some(l.joint.span()),
             ));
         }
@@ -461,20 +460,94 @@ fn user_link(l: &UserLinkSpec, k: usize, base_dir: &Path, modes: usize, zeta: f6
     Ok(UserLink { joint, source, damping_ratio })
 }
 
-/// Loads (and for meshes reduces) a user link; errors name the file.
-fn load_user_link(u: &UserLink) -> Result<(robomach::multibody_assembly::FlexibleLink, String), String> {
+/// How far [m] a mesh interface's group centroid may lie off its joint axis and still be moved
+/// onto it (a CAD mesh of a bore or flange is never exactly symmetric about the axis).
+pub const AXIS_SNAP_TOLERANCE: f64 = 2e-3;
+
+/// Where an interface without a given position goes: onto the joint axis (zero pose). If the
+/// neighbouring link on that joint is flexible its interface point is taken (the two must
+/// meet), else the centroid's projection on the axis. `Err(off-axis distance [m])` when the
+/// centroid is more than [`AXIS_SNAP_TOLERANCE`] off the axis.
+fn interface_on_axis(
+    centroid: [f64; 3],
+    axis_point: &nalgebra::Vector3<f64>,
+    axis: &nalgebra::Vector3<f64>,
+    neighbour: Option<[f64; 3]>,
+) -> Result<[f64; 3], f64> {
+    let c = nalgebra::Vector3::from(centroid);
+    let along = axis.dot(&(c - axis_point));
+    let off = (c - axis_point - axis * along).norm();
+    if off > AXIS_SNAP_TOLERANCE {
+        return Err(off);
+    }
+    Ok(neighbour.unwrap_or_else(|| (axis_point + axis * along).into()))
+}
+
+/// Loads (and for meshes reduces) user link number `k` of `settings`; errors name the file.
+/// Mesh interfaces without a given position are put on their joint axes ([`interface_on_axis`]).
+fn load_user_link(
+    robot: &Robot,
+    settings: &DynamicsSettings,
+    k: usize,
+) -> Result<(robomach::multibody_assembly::FlexibleLink, String), String> {
+    let u = &settings.user_links[k];
     let (se, what) = match &u.source {
-        UserLinkSource::Mesh { path, settings } => {
-            (reduce_mesh_file(path, settings)?, format!("mesh {} ({} modes at most)", path.display(), settings.max_modes))
+        UserLinkSource::Mesh { path, settings: ms } => {
+            let mut link = read_link_mesh(path, ms)?;
+            let zero = robomach::kinematics::Chain::new(robot).frames(&Joints::zeros());
+            let estimates = gp225_link_estimates();
+            // The flexible link on the other side of `joint` (1-based), if it is an estimate.
+            let flexible_neighbour = |joint: usize, proximal: bool| -> Option<[f64; 3]> {
+                let other = if proximal { joint.checked_sub(1).filter(|&j| j >= 1)? } else { joint };
+                if other > 6 || settings.user_links.iter().any(|o| o.joint == other) {
+                    return None;
+                }
+                match settings.links {
+                    LinkModel::Flexible { .. } => estimates.get(other - 1).map(|e| if proximal { e.end } else { e.start }),
+                    LinkModel::Rigid => None,
+                }
+            };
+            let mut moved = Vec::new();
+            for side in 0..2 {
+                let joint = u.joint + side; // proximal on joint `u.joint`, distal on the next
+                if ms.interfaces[side].position.is_some() || joint > 6 {
+                    continue;
+                }
+                let (p, a) = (zero.joint[joint - 1].p, zero.axis[joint - 1]);
+                let iface = &mut link.interfaces[side];
+                let target = interface_on_axis(iface.position, &p, &a, flexible_neighbour(joint, side == 0)).map_err(|off| {
+                    format!(
+                        "{}: interface '{}' (centroid of its group) is {:.3} mm off the joint {joint} axis at the zero pose (limit {:.1} mm): is the mesh in the robot base frame at the zero pose, in the given units? Else give dynamics.link positions",
+                        path.display(),
+                        iface.name,
+                        off * 1e3,
+                        AXIS_SNAP_TOLERANCE * 1e3
+                    )
+                })?;
+                let shift = (nalgebra::Vector3::from(target) - nalgebra::Vector3::from(iface.position)).norm();
+                moved.push(format!("interface {} moved {:.3} mm onto the joint {joint} axis", iface.name, shift * 1e3));
+                iface.position = target;
+            }
+            let se = reduce_link_model(path, &link, ms)?;
+            let mut what = format!("mesh {} ({} modes at most", path.display(), ms.max_modes);
+            for m in moved {
+                what.push_str("; ");
+                what.push_str(&m);
+            }
+            what.push(')');
+            (se, what)
         }
         UserLinkSource::Superelement(path) => (load_superelement(path)?, format!("superelement {}", path.display())),
     };
+    let modes = se
+        .modal_frequencies_hz
+        .first()
+        .map_or_else(|| "no modes".to_string(), |f| format!("{} modes from {f:.1} Hz", se.n_modes()));
+    let estimate = RobotInertia::gp225(robot).links.get(u.joint - 1).map_or(f64::NAN, |b| b.mass);
     let line = format!(
-        "link {}: the user's {what}, {:.1} kg, {} modes from {:.1} Hz, {:.1} % modal damping",
+        "link {}: the user's {what}, {:.1} kg (replaces the estimate's {estimate:.1} kg, which includes motors and gears), {modes}, {:.1} % modal damping",
         u.joint,
         se.mass,
-        se.n_modes(),
-        se.modal_frequencies_hz.first().copied().unwrap_or(f64::NAN),
         u.damping_ratio * 100.0
     );
     Ok((flexible_link(se, u.damping_ratio)?, line))
@@ -579,14 +652,16 @@ pub fn build_dynamic_model(
                     format!("other links: flexible, GP225 box-member ESTIMATES, Craig-Bampton with {modes} modes per link")
                 }
             });
-            for u in &settings.user_links {
-                let (link, line) = load_user_link(u)?;
+            for (k, u) in settings.user_links.iter().enumerate() {
+                let (link, line) = load_user_link(robot, settings, k)?;
                 links[u.joint - 1] = LinkBody::Flexible(Box::new(link));
                 description.push(line);
             }
-            DynamicModel::Flexible(Box::new(
-                FlexibleLinkAssembly::new(robot, &inertia, links, tcp, drives).map_err(|e| format!("dynamic model: {e}"))?,
-            ))
+            DynamicModel::Flexible(Box::new(FlexibleLinkAssembly::new(robot, &inertia, links, tcp, drives).map_err(|e| {
+                format!(
+                    "dynamic model: {e} (a [[dynamics.link]] superelement or given positions must put its interfaces on the joint axes at the zero pose, meeting a flexible neighbour's)"
+                )
+            })?))
         }
         LinkModel::Rigid => {
             description.push("links: rigid".into());
@@ -616,6 +691,7 @@ pub fn build_dynamic_model(
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use crate::link_meshes::reduce_mesh_file;
 
     fn spec(text: &str) -> DynamicsSpec {
         toml::from_str(text).unwrap()
@@ -705,7 +781,7 @@ mod tests {
 
     /// Link 4 of the GP225 estimates (a steel box tube along base x at the zero pose) meshed with
     /// hexahedra, written as MSH in mm and named in `[[dynamics.link]]`.
-    fn forearm_mesh(dir: &Path) -> PathBuf {
+    fn forearm_mesh(dir: &Path, z_offset: f64) -> PathBuf {
         let e = &gp225_link_estimates()[3];
         let spec = robomach::fe::mesh::BoxBeamSpec {
             length: e.length(),
@@ -722,6 +798,7 @@ mod tests {
             for k in 0..3 {
                 p[k] += e.start[k];
             }
+            p[2] += z_offset;
         }
         let groups: Vec<(&str, &[usize])> = link.interfaces.iter().map(|i| (i.name.as_str(), i.nodes.as_slice())).collect();
         let path = dir.join("forearm.msh");
@@ -736,7 +813,7 @@ mod tests {
     fn a_user_meshed_link_replaces_the_estimate() {
         let dir = std::env::temp_dir().join(format!("robomach-userlink-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        forearm_mesh(&dir);
+        forearm_mesh(&dir, 0.0);
         let robot = Robot::gp225();
         let tcp = Frame::from(&robomach::cell::tcp_along_flange_z(0.3));
         let q = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
@@ -756,8 +833,9 @@ mod tests {
         crate::link_meshes::save_superelement(&dir.join("forearm.json"), &se).unwrap();
         let s2 = dynamics_settings(&spec("[[link]]\njoint = 4\nsuperelement = \"forearm.json\"\n"), &dir).unwrap();
         let lin2 = build_dynamic_model(&robot, &tcp, &s2).unwrap().0.model_at(&q);
-        assert_eq!(lin.mass, lin2.mass);
-        assert_eq!(lin.stiffness, lin2.stiffness);
+        // (The mesh route moved the face centroids onto the joint axes: a round-off shift here.)
+        assert!((&lin.mass - &lin2.mass).amax() < 1e-9 * lin.mass.amax());
+        assert!((&lin.stiffness - &lin2.stiffness).amax() < 1e-9 * lin.stiffness.amax());
         // Against the beam estimate of the same tube (only link 4 flexible there too).
         let est = gp225_link_estimates();
         let cb = CraigBamptonOptions { max_modes: 3, ..CraigBamptonOptions::default() };
@@ -798,5 +876,30 @@ mod tests {
         let tcp = Frame::from(&robomach::cell::tcp_along_flange_z(0.3));
         let e = build_dynamic_model(&Robot::gp225(), &tcp, &s).unwrap_err();
         assert!(e.contains("/jobs/nowhere.msh"), "{e}");
+    }
+
+    /// A CAD mesh is never exactly on the axes: within 2 mm the interfaces are moved onto them
+    /// (and said so), beyond that the error names the file, the interface and the distance.
+    #[test]
+    fn user_mesh_interfaces_are_moved_onto_the_joint_axes() {
+        let dir = std::env::temp_dir().join(format!("robomach-userlink-axis-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let robot = Robot::gp225();
+        let tcp = Frame::from(&robomach::cell::tcp_along_flange_z(0.3));
+        let text = "[[link]]\njoint = 4\nmesh = \"forearm.msh\"\nmodes = 2\n";
+        forearm_mesh(&dir, 0.5e-3);
+        let settings = dynamics_settings(&spec(text), &dir).unwrap();
+        let (_, lines) = build_dynamic_model(&robot, &tcp, &settings).unwrap();
+        let line = lines.iter().find(|l| l.contains("link 4")).unwrap();
+        assert!(line.contains("interface A moved 0.500 mm onto the joint 4 axis"), "{line}");
+        assert!(line.contains("interface B moved 0.500 mm onto the joint 5 axis"), "{line}");
+        // Next to the flexible estimates the interfaces go to the neighbours' points.
+        let flex = dynamics_settings(&spec(&format!("links = \"flexible\"\nlink_modes = 2\n{text}")), &dir).unwrap();
+        let (m, _) = build_dynamic_model(&robot, &tcp, &flex).unwrap();
+        assert_eq!(m.model_at(&Joints::zeros()).n_dof(), 6 + 6 * (6 + 2));
+        forearm_mesh(&dir, 5e-3);
+        let e = build_dynamic_model(&robot, &tcp, &settings).unwrap_err();
+        assert!(e.contains("forearm.msh") && e.contains("5.000 mm off the joint 4 axis"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -834,8 +834,8 @@ fn optimize_settings(o: &OptimizeSpec, tolerance: f64) -> Result<OptimizeSetting
         lower,
         clusters: o.clusters.unwrap_or(4).max(1),
         published_passes: match o.published_passes {
-            Some(0) => return Err("optimize.published_passes: expected at least 1 pass, got 0".into()),
-            Some(n) => n,
+            Some(n) if (1..=100).contains(&n) => n,
+            Some(n) => return Err(format!("optimize.published_passes: expected 1 to 100 passes, got {n}")),
             None => PUBLISHED_PASSES,
         },
         limits: robomach::feed_schedule::FeedLimits { feed_per_tooth: fz, tcp_acceleration: accel, joint_speed_fraction: frac },

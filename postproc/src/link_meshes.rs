@@ -73,6 +73,18 @@ pub struct LinkMeshSettings {
 /// Reads `path` (Gmsh MSH 4.1 ASCII) and reduces the link; errors name the file (and line for
 /// mesh syntax).
 pub fn reduce_mesh_file(path: &Path, s: &LinkMeshSettings) -> Result<Superelement, String> {
+    reduce_link_model(path, &read_link_mesh(path, s)?, s)
+}
+
+/// Craig-Bampton reduction of a link read by [`read_link_mesh`] (errors name `path`).
+pub fn reduce_link_model(path: &Path, link: &LinkModel, s: &LinkMeshSettings) -> Result<Superelement, String> {
+    let options = CraigBamptonOptions { max_modes: s.max_modes, f_max_hz: s.f_max_hz, ..CraigBamptonOptions::default() };
+    craig_bampton(link, &options).map_err(|e| format!("{}: Craig-Bampton reduction: {e}", path.display()))
+}
+
+/// Reads `path` (Gmsh MSH 4.1 ASCII) into a link model in metres, interfaces at the given
+/// positions or the group centroids; errors name the file (and line for mesh syntax).
+pub fn read_link_mesh(path: &Path, s: &LinkMeshSettings) -> Result<LinkModel, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read the mesh: {e}", path.display()))?;
     let mesh = parse_msh41(&text).map_err(|e| {
         if e.line == 0 {
@@ -82,10 +94,14 @@ pub fn reduce_mesh_file(path: &Path, s: &LinkMeshSettings) -> Result<Superelemen
         }
     })?;
     let interfaces = s.interfaces.clone().map(|i| MeshInterface { position: i.position.map(|p| p.map(|v| v * s.scale)), ..i });
-    let link =
-        LinkModel::from_gmsh(&s.name, &mesh, s.material, s.scale, &interfaces).map_err(|e| format!("{}: {e}", path.display()))?;
-    let options = CraigBamptonOptions { max_modes: s.max_modes, f_max_hz: s.f_max_hz, ..CraigBamptonOptions::default() };
-    craig_bampton(&link, &options).map_err(|e| format!("{}: Craig-Bampton reduction: {e}", path.display()))
+    if interfaces[0].group == interfaces[1].group {
+        return Err(format!(
+            "{}: the two interfaces need two different physical groups, got '{}' twice",
+            path.display(),
+            interfaces[0].group
+        ));
+    }
+    LinkModel::from_gmsh(&s.name, &mesh, s.material, s.scale, &interfaces).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Loads a superelement saved by [`save_superelement`] (validated: sizes, symmetry, finiteness).

@@ -98,9 +98,17 @@ pub fn write_msh41(model: &FeModel, groups: &[(&str, &[usize])], scale: f64) -> 
             Element::Beam { .. } => return Err("MSH export: beam elements cannot be written (solid elements only)".into()),
         }
     }
-    for (name, nodes) in groups {
-        if name.is_empty() || name.contains('"') {
-            return Err(format!("MSH export: group name '{name}' must be non-empty and without quotes"));
+    if n == 0 {
+        return Err("MSH export: the model has no nodes".into());
+    }
+    for (k, (name, nodes)) in groups.iter().enumerate() {
+        if name.is_empty() || name.contains(['"', '\n', '\r']) || *name == "body" {
+            return Err(format!(
+                "MSH export: group name '{name}' must be non-empty, on one line, without quotes and not \"body\""
+            ));
+        }
+        if groups[..k].iter().any(|(other, _)| other == name) {
+            return Err(format!("MSH export: group name '{name}' appears twice"));
         }
         if let Some(&bad) = nodes.iter().find(|&&i| i >= n) {
             return Err(format!("MSH export: group '{name}' names node {bad}, the model has {n}"));
@@ -522,6 +530,10 @@ $EndElements
         });
         assert!(write_msh41(&beam, &[], 1.0).is_err());
         assert!(write_msh41(&fe, &[("x", &[99])], 1.0).is_err());
+        assert!(write_msh41(&fe, &[("body", &[0])], 1.0).is_err());
+        assert!(write_msh41(&fe, &[("a\nb", &[0])], 1.0).is_err());
+        assert!(write_msh41(&fe, &[("a", &[0]), ("a", &[1])], 1.0).is_err());
+        assert!(write_msh41(&crate::fe::FeModel::default(), &[], 1.0).is_err());
     }
 
     #[test]
