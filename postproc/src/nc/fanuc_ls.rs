@@ -2204,27 +2204,11 @@ impl Writer<'_> {
             self.err_at(fi, l.start, "a joint motion cannot be split along a path: expected an L or C motion");
             return;
         }
+        let Some((start_pose, end_pose)) = self.path_end_poses(e, fi, l.start, m.target.span.0, "split along the path", "split")
+        else {
+            return;
+        };
         let motion = &self.a.motions[e];
-        let Target::Pose { pose: end_pose, .. } = motion.target else {
-            self.err_at(
-                fi,
-                m.target.span.0,
-                "the motion's target is a joint position: expected a Cartesian position to split along the path",
-            );
-            return;
-        };
-        let start = self.a.exec[e].prev.and_then(|p| self.a.motions.get(p)).and_then(|pm| match pm.target {
-            Target::Pose { pose, .. } if pm.frame == motion.frame => Some(pose),
-            _ => None,
-        });
-        let Some(start_pose) = start else {
-            self.err_at(
-                fi,
-                l.start,
-                "the start of this motion is not a known Cartesian position in the same frame: it cannot be split",
-            );
-            return;
-        };
         let PosRefKind::P(end_n) = m.target.kind else { return };
         let Some(end_entry) = self.a.ls[fi].entry(end_n).copied() else { return };
         if end_entry.extra {
@@ -2268,6 +2252,42 @@ impl Writer<'_> {
         }
     }
 
+    /// The Cartesian start and end poses of motion `e` (both in its frame), to split or correct it
+    /// along its path; else an error at the target (`target_at`) or the statement (`line_start`):
+    /// "... expected a Cartesian position to {to_what}", "... it cannot be {verb}".
+    fn path_end_poses(
+        &mut self,
+        e: usize,
+        fi: usize,
+        line_start: usize,
+        target_at: usize,
+        to_what: &str,
+        verb: &str,
+    ) -> Option<(Isometry3<f64>, Isometry3<f64>)> {
+        let motion = &self.a.motions[e];
+        let Target::Pose { pose: end_pose, .. } = motion.target else {
+            self.err_at(
+                fi,
+                target_at,
+                format!("the motion's target is a joint position: expected a Cartesian position to {to_what}"),
+            );
+            return None;
+        };
+        let start = self.a.exec[e].prev.and_then(|p| self.a.motions.get(p)).and_then(|pm| match pm.target {
+            Target::Pose { pose, .. } if pm.frame == motion.frame => Some(pose),
+            _ => None,
+        });
+        let Some(start_pose) = start else {
+            self.err_at(
+                fi,
+                line_start,
+                format!("the start of this motion is not a known Cartesian position in the same frame: it cannot be {verb}"),
+            );
+            return None;
+        };
+        Some((start_pose, end_pose))
+    }
+
     /// [`FeedEdit::Corrected`]: new `P[]` at the corrected segment ends, `L` lines to them
     /// before the statement, which goes to the last one (a `C` statement becomes one `L` line).
     fn corrected(&mut self, e: usize, segs: &[CorrectedSegment]) {
@@ -2292,27 +2312,17 @@ impl Writer<'_> {
         if segs.iter().any(|s| !self.check_feed(fi, l.start, s.feed)) {
             return;
         }
+        let Some((start_pose, end_pose)) = self.path_end_poses(
+            e,
+            fi,
+            l.start,
+            m.target.span.0,
+            "correct (joint positions need inverse kinematics)",
+            "corrected",
+        ) else {
+            return;
+        };
         let motion = &self.a.motions[e];
-        let Target::Pose { pose: end_pose, .. } = motion.target else {
-            self.err_at(
-                fi,
-                m.target.span.0,
-                "the motion's target is a joint position: expected a Cartesian position to correct (joint positions need inverse kinematics)",
-            );
-            return;
-        };
-        let start = self.a.exec[e].prev.and_then(|p| self.a.motions.get(p)).and_then(|pm| match pm.target {
-            Target::Pose { pose, .. } if pm.frame == motion.frame => Some(pose),
-            _ => None,
-        });
-        let Some(start_pose) = start else {
-            self.err_at(
-                fi,
-                l.start,
-                "the start of this motion is not a known Cartesian position in the same frame: it cannot be corrected",
-            );
-            return;
-        };
         let PosRefKind::P(end_n) = m.target.kind else {
             self.err_at(fi, m.target.span.0, "the target is a position register: expected a P[] position to correct");
             return;

@@ -1082,9 +1082,16 @@ impl<'p> Writer<'p> {
         if (0..3).any(|k| self.coord(end[k], m.inch) != self.coord(g.end[k], m.inch)) {
             self.moved = Some(end);
         }
+        self.last_segment_feed(m, last_text, words)
+    }
+
+    /// The original block ends the last segment of a split or corrected move: its F word becomes
+    /// the last segment's feed `last_text` (or a pending feed edit on its line takes it).
+    fn last_segment_feed(&mut self, m: &NcMotion, last_text: String, words: &mut LineWords) -> Result<(), String> {
         let on_line = self.pending.is_some_and(|p| p.file == m.file && p.line_start == m.line_start);
         let replaced = self.consume_pending(m, Some(&last_text), on_line, words);
         if m.feed_mode == crate::gcode::FeedMode::InverseTime && !replaced {
+            // G93 blocks carry their own F.
             return Err("internal: the G93 block has no F word of its own".into());
         }
         let want = (FText::New(last_text.clone()), m.inch);
@@ -1275,18 +1282,7 @@ impl<'p> Writer<'p> {
                 None => {}
             }
         }
-        let on_line = self.pending.is_some_and(|p| p.file == m.file && p.line_start == m.line_start);
-        let replaced = self.consume_pending(m, Some(&last_text), on_line, words);
-        if m.feed_mode == crate::gcode::FeedMode::InverseTime && !replaced {
-            // G93 blocks carry their own F.
-            return Err("internal: the G93 block has no F word of its own".into());
-        }
-        let want = (FText::New(last_text.clone()), m.inch);
-        if !replaced && !self.cur_is(&want) {
-            words.set(b'F', last_text, None);
-            self.cur = Some(want);
-        }
-        Ok(())
+        self.last_segment_feed(m, last_text, words)
     }
 
     fn flush(&mut self, file: usize, line_start: usize, words_end: usize, mut words: LineWords, before: String) {
