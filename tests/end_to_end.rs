@@ -132,7 +132,8 @@ fn bad_inputs_are_clear_errors_not_panics() {
 fn excel_interchange_rows_are_simulated() {
     use nalgebra::Vector3;
     use robomach::robot::Joints;
-    use robomach_postproc::excel_interchange::{InterchangeTable, write_interchange};
+    use robomach_postproc::inputs::excel_interchange::InterchangeTable;
+    use robomach_postproc::outputs::interchange_workbook::write_interchange;
     let dir = scratch("interchange");
     // Two rows at the data.md oracle pose: no force, then the Eq. 15 force in the base.
     let q = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
@@ -287,7 +288,7 @@ fn export_excel_writes_the_interchange_that_simulates_like_the_program() {
     let o = robomach(&["export-excel", program.to_str().unwrap(), "--job", job.to_str().unwrap(), "-o", xlsx.to_str().unwrap()]);
     assert!(o.status.success(), "{:?}", text(&o));
     assert!(text(&o).0.contains("pocket.xlsx"));
-    let t = robomach_postproc::excel_interchange::read_interchange(&xlsx).unwrap();
+    let t = robomach_postproc::inputs::excel_interchange::read_interchange(&xlsx).unwrap();
     assert!(t.len() > 100 && t.time.last().unwrap() > &1.0, "{} rows", t.len());
     // The same job on the program and on the exported interchange predicts the same deviations.
     let jobs = |name: &str, prog: &Path| {

@@ -198,8 +198,9 @@ struct RewriteArgs {
 }
 
 impl RewriteArgs {
-    fn request(self) -> Result<robomach_postproc::rewrite_command::RewriteRequest, String> {
-        use robomach_postproc::rewrite_command::{NumberRange, RewriteRequest};
+    fn request(self) -> Result<cli::rewrite::RewriteRequest, String> {
+        use cli::rewrite::RewriteRequest;
+        use robomach_postproc::pipeline::rewrite::NumberRange;
         Ok(RewriteRequest {
             program: self.program,
             job: self.job,
@@ -241,8 +242,8 @@ struct DynamicModelArgs {
 }
 
 impl DynamicModelArgs {
-    fn options(self) -> robomach_postproc::modal_output::ModelOptions {
-        robomach_postproc::modal_output::ModelOptions {
+    fn options(self) -> cli::dynamic_model_options::ModelOptions {
+        cli::dynamic_model_options::ModelOptions {
             job: self.job,
             q_deg: self.q_deg,
             drives: self.drives,
@@ -256,25 +257,27 @@ impl DynamicModelArgs {
 fn main() -> ExitCode {
     let args = Args::parse();
     let result = match args.command {
-        Command::Demo { out } => cli::demo(&out, !args.quiet),
-        Command::Simulate { job, out, dynamic } => cli::simulate(&job, out.as_deref(), !args.quiet, dynamic.as_deref()),
-        Command::Stiffness { job, q_deg, force_n } => cli::stiffness(job.as_deref(), &q_deg, &force_n),
-        Command::Optimize { job, out } => cli::optimize(&job, out.as_deref(), !args.quiet),
-        Command::Rewrite(args) => args.request().and_then(|r| cli::rewrite(&r)),
+        Command::Demo { out } => cli::demo::run(&out, !args.quiet),
+        Command::Simulate { job, out, dynamic } => cli::simulate::run(&job, out.as_deref(), !args.quiet, dynamic.as_deref()),
+        Command::Stiffness { job, q_deg, force_n } => cli::stiffness::run(job.as_deref(), &q_deg, &force_n),
+        Command::Optimize { job, out } => cli::optimize::run(&job, out.as_deref(), !args.quiet),
+        Command::Rewrite(args) => args.request().and_then(|r| cli::rewrite::run(&r, &cli::load_job)),
         Command::StiffnessMap { job, box_mm, spacing_mm, best_spin, out } => {
-            cli::stiffness_map(job.as_deref(), &box_mm, spacing_mm, best_spin, &out, !args.quiet)
+            cli::stiffness_map::run(job.as_deref(), &box_mm, spacing_mm, best_spin, &out, !args.quiet)
         }
-        Command::ReduceLink { mesh, interfaces, positions, units, material, modes, f_max_hz, out } => cli::reduce_link(
+        Command::ReduceLink { mesh, interfaces, positions, units, material, modes, f_max_hz, out } => cli::reduce_link::run(
             &mesh,
-            &cli::ReduceLinkOptions { interfaces, positions, units, material, modes, f_max_hz },
+            &cli::reduce_link::ReduceLinkOptions { interfaces, positions, units, material, modes, f_max_hz },
             out.as_deref(),
         ),
-        Command::Modes { model, count, out } => cli::modes(&model.options(), count, &out),
+        Command::Modes { model, count, out } => cli::modes::run(&model.options(), count, &out),
         Command::Frf { model, f_min_hz, f_max_hz, points, log, out } => {
-            cli::frf(&model.options(), &robomach_postproc::modal_output::Sweep { f_min_hz, f_max_hz, points, log }, &out)
+            cli::frf::run(&model.options(), &robomach_postproc::pipeline::modal::Sweep { f_min_hz, f_max_hz, points, log }, &out)
         }
-        Command::ExportExcel { program, job, out, operation } => cli::export_excel(&program, &job, out.as_deref(), operation),
-        Command::Materials => cli::materials(),
+        Command::ExportExcel { program, job, out, operation } => {
+            cli::export_excel::run(&program, &job, out.as_deref(), operation)
+        }
+        Command::Materials => cli::materials::run(),
     };
     match result {
         Ok(text) => {

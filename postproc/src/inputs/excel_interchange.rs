@@ -30,9 +30,6 @@ use std::path::{Path, PathBuf};
 use calamine::{Data, Range, Reader, open_workbook_auto};
 use nalgebra::Vector3;
 use robomach::robot::Joints;
-use rust_xlsxwriter::{Format, Workbook, XlsxError};
-
-use crate::atomic_write::{OutputError, save_workbook_atomic};
 
 /// Name of the interchange sheet.
 pub const SHEET_NAME: &str = "process";
@@ -92,84 +89,6 @@ impl InterchangeTable {
         }
         Ok(())
     }
-}
-
-// ---------------------------------------------------------------------------------------------
-// Writing
-// ---------------------------------------------------------------------------------------------
-
-/// Header texts as written for `joint_names`.
-pub fn interchange_headers(joint_names: &[&str; 6]) -> [String; 10] {
-    let j = |i: usize| format!("{} [deg]", joint_names[i]);
-    ["time [s]".to_string(), j(0), j(1), j(2), j(3), j(4), j(5), "Fx [N]".to_string(), "Fy [N]".to_string(), "Fz [N]".to_string()]
-}
-
-fn check_joint_names(joint_names: &[&str; 6]) -> Result<(), String> {
-    for (i, name) in joint_names.iter().enumerate() {
-        let n = normalize(name);
-        if n.is_empty() {
-            return Err(format!("joint name {} is empty", i + 1));
-        }
-        if name.contains(['[', ']', '(', ')']) {
-            return Err(format!("joint name `{name}` must not contain brackets or parentheses"));
-        }
-        if joint_names[..i].iter().any(|other| normalize(other) == n) {
-            return Err(format!("joint name `{name}` is used twice"));
-        }
-    }
-    Ok(())
-}
-
-/// Writes `t` as the interchange workbook at `path` (atomically): sheet `process`, header row
-/// from [`interchange_headers`], angles in degrees, forces in newtons.
-pub fn write_interchange(path: &Path, t: &InterchangeTable, joint_names: &[&str; 6]) -> Result<(), OutputError> {
-    write_interchange_with_sheets(path, t, joint_names, &|_| Ok(()))
-}
-
-/// [`write_interchange`], then `more_sheets` adds further sheets after `process` (e.g. the
-/// predicted deviations); the reader ignores them.
-pub fn write_interchange_with_sheets(
-    path: &Path,
-    t: &InterchangeTable,
-    joint_names: &[&str; 6],
-    more_sheets: &dyn Fn(&mut Workbook) -> Result<(), XlsxError>,
-) -> Result<(), OutputError> {
-    t.validate().map_err(|m| OutputError::invalid(path, m))?;
-    check_joint_names(joint_names).map_err(|m| OutputError::invalid(path, m))?;
-    if t.len() > MAX_DATA_ROWS {
-        return Err(OutputError::invalid(
-            path,
-            format!("{} samples do not fit one sheet (at most {MAX_DATA_ROWS} rows)", t.len()),
-        ));
-    }
-    let mut workbook = Workbook::new();
-    build_interchange(&mut workbook, t, joint_names).map_err(|e| OutputError::xlsx(path, e))?;
-    more_sheets(&mut workbook).map_err(|e| OutputError::xlsx(path, e))?;
-    save_workbook_atomic(path, &mut workbook)
-}
-
-fn build_interchange(workbook: &mut Workbook, t: &InterchangeTable, joint_names: &[&str; 6]) -> Result<(), XlsxError> {
-    let bold = Format::new().set_bold();
-    let sheet = workbook.add_worksheet_with_constant_memory()?;
-    sheet.set_name(SHEET_NAME)?;
-    for col in 0..10u16 {
-        sheet.set_column_width(col, 13)?;
-    }
-    sheet.set_freeze_panes(1, 0)?;
-    for (col, h) in interchange_headers(joint_names).iter().enumerate() {
-        sheet.write_string_with_format(0, col as u16, h.as_str(), &bold)?;
-    }
-    for i in 0..t.len() {
-        let row = (i + 1) as u32;
-        sheet.write_number(row, 0, t.time[i])?;
-        for j in 0..6 {
-            sheet.write_number(row, 1 + j as u16, t.q[i][j].to_degrees())?;
-        }
-        for k in 0..3 {
-            sheet.write_number(row, 7 + k as u16, t.force[i][k])?;
-        }
-    }
-    Ok(())
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -272,7 +191,7 @@ enum Unit {
 }
 
 /// Lower-case, without spaces, `_`, `-`, `.`.
-fn normalize(s: &str) -> String {
+pub(crate) fn normalize(s: &str) -> String {
     s.chars().filter(|c| !c.is_whitespace() && !matches!(c, '_' | '-' | '.')).flat_map(char::to_lowercase).collect()
 }
 
@@ -655,95 +574,9 @@ fn number(cell: &Data) -> Result<f64, String> {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use crate::atomic_write::tests::test_dir;
+    use crate::outputs::atomic_write::tests::test_dir;
     use approx::assert_relative_eq;
-
-    fn sample_table(n: usize) -> InterchangeTable {
-        let mut t = InterchangeTable::default();
-        for i in 0..n {
-            let s = i as f64;
-            t.time.push(0.004 * s);
-            t.q.push(Joints::new(
-                0.1 + 0.01 * s,
-                -0.7 + 0.003 * s,
-                1.2345678901234 - 0.002 * s,
-                -3.1,
-                std::f64::consts::FRAC_PI_3 * (s * 0.1).sin(),
-                2.0e-7 * s,
-            ));
-            t.force.push(Vector3::new(120.5 + s, -33.25 * s, 1e-3 * s - 80.0));
-        }
-        t
-    }
-
-    #[test]
-    fn interchange_round_trip() {
-        let dir = test_dir("ic-roundtrip");
-        let path = dir.join("process.xlsx");
-        let t = sample_table(50);
-        write_interchange(&path, &t, &DEFAULT_JOINT_NAMES).unwrap();
-        let back = read_interchange(&path).unwrap();
-        assert_eq!(back.len(), t.len());
-        for i in 0..t.len() {
-            assert_relative_eq!(back.time[i], t.time[i], epsilon = 1e-12);
-            for j in 0..6 {
-                assert_relative_eq!(back.q[i][j], t.q[i][j], epsilon = 1e-12);
-            }
-            for k in 0..3 {
-                assert_relative_eq!(back.force[i][k], t.force[i][k], epsilon = 1e-12);
-            }
-        }
-        // The file holds degrees and the documented headers.
-        let mut wb = open_workbook_auto(&path).unwrap();
-        assert_eq!(wb.sheet_names(), vec!["process".to_string()]);
-        let r = wb.worksheet_range("process").unwrap();
-        let headers: Vec<String> = (0..10).map(|c| r.get((0, c)).unwrap().to_string()).collect();
-        assert_eq!(
-            headers,
-            ["time [s]", "S [deg]", "L [deg]", "U [deg]", "R [deg]", "B [deg]", "T [deg]", "Fx [N]", "Fy [N]", "Fz [N]"]
-        );
-        match r.get((1, 1)) {
-            Some(Data::Float(v)) => assert_relative_eq!(*v, 0.1f64.to_degrees(), epsilon = 1e-12),
-            other => panic!("unexpected {other:?}"),
-        }
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
-    fn interchange_round_trip_custom_joint_names() {
-        let dir = test_dir("ic-names");
-        let path = dir.join("p.xlsx");
-        let t = sample_table(5);
-        let names = ["Base", "Shoulder", "Elbow", "Wrist1", "Wrist2", "Flange"];
-        write_interchange(&path, &t, &names).unwrap();
-        // Positional fallback without the names, and by name with them.
-        for back in [read_interchange(&path).unwrap(), read_interchange_with_names(&path, &names).unwrap()] {
-            for i in 0..t.len() {
-                assert_relative_eq!(back.q[i], t.q[i], epsilon = 1e-12);
-            }
-        }
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
-    fn interchange_write_rejects_bad_tables() {
-        let dir = test_dir("ic-bad");
-        let path = dir.join("p.xlsx");
-        let mut t = sample_table(3);
-        t.force.pop();
-        let e = write_interchange(&path, &t, &DEFAULT_JOINT_NAMES).unwrap_err();
-        assert!(e.to_string().contains("different lengths"), "{e}");
-        let mut t = sample_table(3);
-        t.time[2] = 0.0;
-        assert!(write_interchange(&path, &t, &DEFAULT_JOINT_NAMES).is_err());
-        let mut t = sample_table(3);
-        t.q[1][3] = f64::NAN;
-        assert!(write_interchange(&path, &t, &DEFAULT_JOINT_NAMES).is_err());
-        let t = sample_table(3);
-        assert!(write_interchange(&path, &t, &["S", "L", "U", "R", "B", "s"]).is_err());
-        assert!(!path.exists());
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
+    use rust_xlsxwriter::Workbook;
 
     /// Writes a user-style workbook: a title row, a blank row, then `headers`, then `rows`.
     fn write_user_book(path: &Path, sheet: &str, headers: &[&str], rows: &[Vec<Option<Data>>]) {

@@ -1,22 +1,22 @@
 //! `robomach simulate --dynamic time|harmonic`: the dynamic Digital-Model (robomach core
 //! `process_dynamics`) on the same toolpath as the quasi-static run, with per-point statistics in
-//! the same records and the same file formats (`-dynamic-points.csv`, `-dynamic-summary.csv`,
-//! `-dynamic.xlsx` beside the quasi-static `-points.csv`, `-summary.csv`, `.xlsx`), so the two
-//! can be compared column by column. Model: the job's `[dynamics]` ([`build_dynamic_model`]); by
+//! the same records (written by [`crate::outputs::dynamic_files`] in the quasi-static formats),
+//! so the two can be compared column by column. Model: the job's `[dynamics]` ([`build_dynamic_model`]); by
 //! default rigid links with the GP225 inertial ESTIMATES, joint springs and dampers of the job's
 //! robot, motor sides held (as the quasi-static model assumes), so the static limits agree and the
 //! outputs differ by dynamics only. Flexible links are softer (larger means); computed-torque
 //! drives add the servo compliance.
 
-use crate::dynamic_model::build_dynamic_model;
-use crate::job::Job;
-use crate::results_output::{RunInfo, write_deviation_csv, write_deviation_workbook, write_summary_csv};
-use crate::simulate::{RunError, Simulation, build_toolpath};
+use crate::inputs::job::Job;
+use crate::inputs::job_inputs::JobInputs;
+use crate::pipeline::RunError;
+use crate::pipeline::dynamic_model::build_dynamic_model;
+use crate::pipeline::simulate::Simulation;
+use crate::pipeline::toolpath::build_toolpath;
 use robomach::deviation::{DeviationSummary, PointDeviation};
 use robomach::process_dynamics::{harmonic_process, simulate_process};
 use robomach::quasi_static::{DeviationModel, poses_along_path, summarize};
 use robomach::robot::Frame;
-use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Which dynamic analysis.
@@ -63,8 +63,14 @@ pub struct DynamicSimulation {
     pub notes: Vec<String>,
 }
 
-/// Run the dynamic analysis of `job` next to its quasi-static result `sim`.
-pub fn simulate_dynamics(job: &Job, sim: &Simulation, mode: DynamicMode) -> Result<DynamicSimulation, RunError> {
+/// Run the dynamic analysis of `job` (its files read into `inputs`) next to its quasi-static
+/// result `sim`.
+pub fn simulate_dynamics(
+    job: &Job,
+    inputs: &JobInputs,
+    sim: &Simulation,
+    mode: DynamicMode,
+) -> Result<DynamicSimulation, RunError> {
     // [dynamics] steps_per_tooth: the force histories at that resolution (one step per sample).
     let toolpath = match job.dynamics.steps_per_tooth {
         Some(n) => {
@@ -72,9 +78,9 @@ pub fn simulate_dynamics(job: &Job, sim: &Simulation, mode: DynamicMode) -> Resu
             for op in j.operations.iter_mut() {
                 op.samples = n;
             }
-            build_toolpath(&j)?
+            build_toolpath(&j, inputs)?
         }
-        None => build_toolpath(job)?,
+        None => build_toolpath(job, inputs)?,
     };
     let n = toolpath.points.len();
     if sim.points.len() < n {
@@ -83,7 +89,7 @@ pub fn simulate_dynamics(job: &Job, sim: &Simulation, mode: DynamicMode) -> Resu
     let quasi = &sim.points[..n];
     let model = DeviationModel::new(&job.robot, &job.cell).map_err(|e| RunError(format!("robot model: {e}")))?;
     let (assembly, description) =
-        build_dynamic_model(&job.robot, &Frame::from(&job.cell.tcp), &job.dynamics).map_err(RunError)?;
+        build_dynamic_model(&job.robot, &Frame::from(&job.cell.tcp), &job.dynamics, &inputs.user_links).map_err(RunError)?;
     let t0 = Instant::now();
     let poses = poses_along_path(&model, &toolpath.points, &job.path);
     let settings = job.dynamics.process_settings();
@@ -115,63 +121,4 @@ pub fn simulate_dynamics(job: &Job, sim: &Simulation, mode: DynamicMode) -> Resu
         notes.push("Excel-interchange operations are not in the dynamic outputs (no toolpath in time)".to_string());
     }
     Ok(DynamicSimulation { mode, points, summary, process_seconds, model_seconds, notes })
-}
-
-/// Write the dynamic workbook and CSV files (same formats as the quasi-static ones) into `dir`.
-pub fn write_dynamic_outputs(job: &Job, d: &DynamicSimulation, dir: &Path, stem: &str) -> Result<Vec<PathBuf>, RunError> {
-    std::fs::create_dir_all(dir).map_err(|e| RunError(format!("{}: cannot create the output directory: {e}", dir.display())))?;
-    let mut files = Vec::new();
-    if job.csv {
-        let points = dir.join(format!("{stem}-dynamic-points.csv"));
-        write_deviation_csv(&points, &d.points).map_err(|e| RunError(e.to_string()))?;
-        let summary = dir.join(format!("{stem}-dynamic-summary.csv"));
-        write_summary_csv(&summary, &d.summary).map_err(|e| RunError(e.to_string()))?;
-        files.extend([points, summary]);
-    }
-    if job.workbook {
-        let mut notes = job.notes.clone();
-        notes.extend(d.notes.iter().cloned());
-        let info = RunInfo {
-            title: format!("{} (dynamic: {})", job.title, d.mode.as_str()),
-            robot: job.robot.name.clone(),
-            tool: format!("{} (D {} mm, {} teeth)", job.tool.name, job.tool.diameter * 1e3, job.tool.teeth),
-            material: format!("{} ({})", job.material.id, job.material.origin),
-            job_file: Some(job.source.display().to_string()),
-            notes,
-            tolerance: job.tolerance,
-        };
-        let p = dir.join(format!("{stem}-dynamic.xlsx"));
-        write_deviation_workbook(&p, &info, &d.summary, &d.points).map_err(|e| RunError(e.to_string()))?;
-        files.push(p);
-    }
-    Ok(files)
-}
-
-/// Quasi-static vs dynamic, a few lines for the CLI.
-pub fn comparison_text(sim: &Simulation, d: &DynamicSimulation) -> String {
-    let (q, s) = (&sim.summary, &d.summary);
-    let um = |v: f64| v * 1e6;
-    let mut t = format!(
-        "  dynamic ({}) vs quasi-static [um]      quasi-static   dynamic   (model time {:.3} s{})\n",
-        d.mode.as_str(),
-        d.model_seconds,
-        if d.mode == DynamicMode::Time { format!(", {:.2} s of process", d.process_seconds) } else { String::new() }
-    );
-    t.push_str(&format!("  max |period-mean deviation|             {:10.1} {:9.1}\n", um(q.base.max_norm), um(s.base.max_norm)));
-    t.push_str(&format!(
-        "  mean |period-mean deviation|            {:10.1} {:9.1}\n",
-        um(q.base.mean_norm),
-        um(s.base.mean_norm)
-    ));
-    t.push_str(&format!(
-        "  max |peak| x / y / z (quasi-static: bound) {:7.1} {:.1} {:.1} / {:.1} {:.1} {:.1}\n",
-        um(q.base.max_abs.x),
-        um(q.base.max_abs.y),
-        um(q.base.max_abs.z),
-        um(s.base.max_abs.x),
-        um(s.base.max_abs.y),
-        um(s.base.max_abs.z)
-    ));
-    t.push_str(&format!("  points above tolerance                  {:10} {:9}\n", q.above_tolerance, s.above_tolerance));
-    t
 }

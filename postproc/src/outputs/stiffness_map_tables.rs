@@ -2,7 +2,7 @@
 //! z-slice holding the K_x, K_y, K_z grids [N/mm] (rows = y, columns = x, table frame, mm).
 //! Unreachable and out-of-limit points are marked, not dropped.
 
-use crate::atomic_write::{OutputError, save_workbook_atomic, write_atomic};
+use crate::outputs::atomic_write::{OutputError, save_workbook_atomic, write_atomic};
 use robomach::stiffness_map::{MapGrid, MapPoint, MapStatus};
 use rust_xlsxwriter::{Format, Workbook, XlsxError};
 use std::io::Write;
@@ -82,13 +82,13 @@ fn build(wb: &mut Workbook, grid: &MapGrid, points: &[MapPoint]) -> Result<(), X
                 }
             }
             // Heatmap in Excel: large stiffness green, small red.
-            crate::workbook_charts::three_colour_scale(
+            crate::outputs::workbook_charts::three_colour_scale(
                 ws,
                 3,
                 2 + ny as u32,
                 c0 + 1,
                 c0 + nx as u16,
-                crate::workbook_charts::SCALE_BAD_TO_GOOD,
+                crate::outputs::workbook_charts::SCALE_BAD_TO_GOOD,
             )?;
         }
         // The three stiffness profiles along x at the middle grid row.
@@ -99,7 +99,7 @@ fn build(wb: &mut Workbook, grid: &MapGrid, points: &[MapPoint]) -> Result<(), X
             .map(|b| {
                 let c0 = (b * (nx + 2)) as u16;
                 let y = grid.min.y + (ny / 2) as f64 * grid.spacing;
-                crate::workbook_charts::row_chart(
+                crate::outputs::workbook_charts::row_chart(
                     &format!("{} along x at y = {:.0} mm (cells without a pose plot as 0)", ["K_x", "K_y", "K_z"][b], y * 1e3),
                     "x table [mm]",
                     "stiffness [N/mm]",
@@ -109,7 +109,7 @@ fn build(wb: &mut Workbook, grid: &MapGrid, points: &[MapPoint]) -> Result<(), X
                 )
             })
             .collect();
-        crate::workbook_charts::insert_charts(ws, 5 + ny as u32, 0, &charts)?;
+        crate::outputs::workbook_charts::insert_charts(ws, 5 + ny as u32, 0, &charts)?;
     }
     Ok(())
 }

@@ -1,15 +1,46 @@
-//! Builds the HTML report's data ([`crate::html_report::ReportData`]) from the runs of
-//! `simulate` and `optimize`, computes the report's stiffness maps (Eq. 15, on a grid around
-//! the workpiece footprints) and writes the report beside the other outputs.
+//! The report's stiffness maps (Eq. 15, `docs/model.md` section 6.1): on a grid around the
+//! workpiece footprints of the plans, at up to three heights spanning the cutting points. The
+//! HTML report ([`crate::outputs::html_report`]) draws them.
 
-use crate::html_report::{CellSketch, Footprint, ReportData, ReportPlan, StiffnessMaps, StiffnessSlice, write_html_report};
-use crate::job::Job;
-use crate::optimize::{Optimization, Plan};
-use crate::simulate::{RunError, Simulation};
+use crate::inputs::job::Job;
+use crate::pipeline::optimize::Optimization;
+use crate::pipeline::simulate::Simulation;
 use robomach::cell::Cell;
 use robomach::deviation::PointDeviation;
 use robomach::stiffness_map::{MapGrid, MapModel, MapSettings, MapStatus, stiffness_map};
-use std::path::{Path, PathBuf};
+
+/// A footprint outline [m] with the plan it belongs to.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Footprint {
+    /// Plan name.
+    pub plan: String,
+    /// Closed outline (x, y) [m].
+    pub outline: Vec<[f64; 2]>,
+}
+
+/// One z-slice of the stiffness maps (Eq. 15).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StiffnessSlice {
+    /// Height in the table frame [m].
+    pub z: f64,
+    /// K_x, K_y, K_z [N/m], row-major (row = y index, column = x index); NaN where no pose.
+    pub k: [Vec<f64>; 3],
+}
+
+/// Stiffness maps on a grid in the table frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StiffnessMaps {
+    /// Grid x values [m] (table frame).
+    pub x: Vec<f64>,
+    /// Grid y values [m].
+    pub y: Vec<f64>,
+    /// Slices, bottom first.
+    pub slices: Vec<StiffnessSlice>,
+    /// Workpiece footprints in the table frame, one per plan.
+    pub footprints: Vec<Footprint>,
+    /// How the maps were computed (load, tool axis).
+    pub note: String,
+}
 
 /// Grid cells along the longer side of the report's stiffness maps.
 const MAP_CELLS: f64 = 24.0;
@@ -17,9 +48,6 @@ const MAP_CELLS: f64 = 24.0;
 const MAP_MARGIN: f64 = 0.15;
 /// Least height between map slices [m].
 const MIN_SLICE_GAP: f64 = 0.02;
-/// Table radius drawn when the job gives none [m].
-const NOMINAL_TABLE_RADIUS: f64 = 0.5;
-
 /// Convex hull of points (Andrew's monotone chain), counter-clockwise, without repeated ends.
 pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
     let mut p: Vec<[f64; 2]> = points.iter().copied().filter(|q| q[0].is_finite() && q[1].is_finite()).collect();
@@ -42,12 +70,6 @@ pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
         hull.pop();
     }
     hull
-}
-
-/// Footprint (convex hull of the cutting points) in the robot base frame [m].
-fn footprint_base(points: &[PointDeviation]) -> Vec<[f64; 2]> {
-    let pts: Vec<[f64; 2]> = points.iter().filter(|p| p.cutting).map(|p| [p.position_base.x, p.position_base.y]).collect();
-    convex_hull(&pts)
 }
 
 /// The same footprint in the table frame, and the cutting points' z range there [m].
@@ -130,113 +152,17 @@ pub fn report_stiffness_maps(job: &Job, plans: &[(&str, &[PointDeviation], Cell)
     })
 }
 
-fn cell_sketch(job: &Job, plans: &[(&str, &[PointDeviation])]) -> CellSketch {
-    let t = job.cell.table.frame().p;
-    CellSketch {
-        robot: job.robot.name.clone(),
-        table_centre: [t.x, t.y],
-        table_radius: job.table_diameter.map_or(NOMINAL_TABLE_RADIUS, |d| d / 2.0),
-        table_radius_nominal: job.table_diameter.is_none(),
-        footprints: plans.iter().map(|(n, p)| Footprint { plan: n.to_string(), outline: footprint_base(p) }).collect(),
-    }
+/// The maps of a simulation's report (the job's cell, the points as programmed).
+pub fn simulation_maps(job: &Job, sim: &Simulation) -> Option<StiffnessMaps> {
+    report_stiffness_maps(job, &[("as programmed", &sim.points, job.cell)])
 }
 
-fn setup_text(cell: &Cell) -> String {
-    let p = &cell.placement;
-    format!(
-        "x {:.1} mm, y {:.1} mm, z {:.1} mm, rotation {:.2} deg, tool spin {:.2} deg",
-        p.x * 1e3,
-        p.y * 1e3,
-        p.z * 1e3,
-        p.rotation.to_degrees(),
-        cell.tool_spin.to_degrees()
-    )
-}
-
-fn run_info(job: &Job) -> Vec<(String, String)> {
-    vec![
-        ("robot".into(), job.robot.name.clone()),
-        ("tool".into(), format!("{} (D {} mm, {} teeth)", job.tool.name, job.tool.diameter * 1e3, job.tool.teeth)),
-        ("material".into(), format!("{} ({})", job.material.id, job.material.origin)),
-        ("job file".into(), job.source.display().to_string()),
-    ]
-}
-
-/// The report data of a simulation.
-pub fn simulation_report<'a>(job: &Job, sim: &'a Simulation, stiffness: bool) -> ReportData<'a> {
-    let plan = ReportPlan {
-        name: "as programmed".into(),
-        points: &sim.points,
-        feed: sim.feed.as_deref(),
-        summary: sim.summary,
-        process_time: sim.process_time,
-        setup: setup_text(&job.cell),
-    };
-    ReportData {
-        title: job.title.clone(),
-        run_info: run_info(job),
-        tolerance: job.tolerance,
-        metric: job.tolerance_metric,
-        colour: job.report_colour,
-        plans: vec![plan],
-        stiffness: if stiffness { report_stiffness_maps(job, &[("as programmed", &sim.points, job.cell)]) } else { None },
-        cell: Some(cell_sketch(job, &[("as programmed", &sim.points)])),
-        modal: None,
-        warnings: sim.warnings.clone(),
-        notes: job.notes.clone(),
-    }
-}
-
-fn report_plan<'a>(p: &'a Plan) -> ReportPlan<'a> {
-    ReportPlan {
-        name: p.name.clone(),
-        points: &p.simulation.points,
-        feed: Some(&p.feed),
-        summary: p.summary,
-        process_time: Some(p.process_time),
-        setup: setup_text(&p.cell),
-    }
-}
-
-/// The report data of an optimization: initial, published (if any) and robomach plans.
-pub fn optimization_report<'a>(job: &Job, o: &'a Optimization, stiffness: bool) -> ReportData<'a> {
-    let mut plans: Vec<&Plan> = vec![&o.initial];
-    plans.extend(o.published.as_ref());
-    plans.push(&o.ours);
+/// The maps of an optimization's report: the footprints of the initial, published (if any) and
+/// robomach plans; the tool spin of the initial plan.
+pub fn optimization_maps(job: &Job, o: &Optimization) -> Option<StiffnessMaps> {
     let named: Vec<(&str, &[PointDeviation], Cell)> =
-        plans.iter().map(|p| (p.name.as_str(), p.simulation.points.as_slice(), p.cell)).collect();
-    // Warnings every plan has (reader warnings) once; the others with the plan's name.
-    let mut warnings = o.notes.clone();
-    for p in &plans {
-        for w in &p.simulation.warnings {
-            let everywhere = plans.iter().all(|q| q.simulation.warnings.contains(w));
-            let w = if everywhere { w.clone() } else { format!("{}: {w}", p.name) };
-            if !warnings.contains(&w) {
-                warnings.push(w);
-            }
-        }
-    }
-    let sketch: Vec<(&str, &[PointDeviation])> = named.iter().map(|(n, p, _)| (*n, *p)).collect();
-    ReportData {
-        title: format!("{}: optimization", job.title),
-        run_info: run_info(job),
-        tolerance: job.optimize.upper,
-        metric: job.tolerance_metric,
-        colour: job.report_colour,
-        plans: plans.iter().map(|p| report_plan(p)).collect(),
-        stiffness: if stiffness { report_stiffness_maps(job, &named) } else { None },
-        cell: Some(cell_sketch(job, &sketch)),
-        modal: None,
-        warnings,
-        notes: job.notes.clone(),
-    }
-}
-
-/// Writes `data` as `<dir>/<stem>-report.html`; returns the path.
-pub fn write_report(data: &ReportData<'_>, dir: &Path, stem: &str) -> Result<PathBuf, RunError> {
-    let p = dir.join(format!("{stem}-report.html"));
-    write_html_report(&p, data).map_err(|e| RunError(e.to_string()))?;
-    Ok(p)
+        o.plans().iter().map(|p| (p.name.as_str(), p.simulation.points.as_slice(), p.cell)).collect();
+    report_stiffness_maps(job, &named)
 }
 
 #[cfg(test)]

@@ -24,6 +24,7 @@
 //! ```
 
 use crate::diagnostics::locate;
+use crate::inputs::urdf::{UrdfOptions, read_urdf_file};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use robomach::cell::{Cell, Placement, RotaryTable};
 use robomach::deviation::Configuration;
@@ -96,7 +97,7 @@ pub struct JobFile {
     pub program: ProgramSpec,
     /// The dynamic model (`simulate --dynamic`, `modes`, `frf`; see `dynamic_model`).
     #[serde(default)]
-    pub dynamics: crate::dynamic_model::DynamicsSpec,
+    pub dynamics: crate::inputs::dynamics::DynamicsSpec,
 }
 
 /// `[program]`: controller settings of robot programs (explicit, never guessed).
@@ -365,6 +366,16 @@ pub struct Operation {
     pub slices: usize,
 }
 
+/// What colours the toolpath in the deviation maps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DeviationColour {
+    /// The deviation magnitude the tolerance is checked against (period mean or peak).
+    #[default]
+    Magnitude,
+    /// The signed period-mean deviation along one robot-base axis (0 = x, 1 = y, 2 = z).
+    Axis(usize),
+}
+
 /// A loaded, validated job in SI units.
 #[derive(Debug, Clone)]
 pub struct Job {
@@ -401,7 +412,7 @@ pub struct Job {
     /// Write the HTML report.
     pub report: bool,
     /// Colour of the report's deviation maps.
-    pub report_colour: crate::html_report::DeviationColour,
+    pub report_colour: DeviationColour,
     /// Notes for the outputs (estimates, assumptions).
     pub notes: Vec<String>,
     /// Optimization settings.
@@ -411,7 +422,7 @@ pub struct Job {
     /// Rotary table plate diameter [m] (`[table] diameter_mm`), if given.
     pub table_diameter: Option<f64>,
     /// The dynamic model (`[dynamics]`).
-    pub dynamics: crate::dynamic_model::DynamicsSettings,
+    pub dynamics: crate::inputs::dynamics::DynamicsSettings,
 }
 
 fn rpy(r: [f64; 3]) -> UnitQuaternion<f64> {
@@ -455,6 +466,21 @@ pub fn parse_mode(s: &str) -> Result<MillingMode, String> {
 /// A loader of the URDF files a job names: `(path, tip_link) -> Robot`.
 pub type UrdfLoader<'a> = &'a dyn Fn(&Path, Option<&str>, Option<[f64; NJ]>) -> Result<Robot, String>;
 
+/// The URDF loader of job files (`[robot] urdf`, [`crate::inputs::urdf`]).
+pub fn urdf_loader() -> impl Fn(&Path, Option<&str>, Option<[f64; NJ]>) -> Result<Robot, String> {
+    |path: &Path, tip: Option<&str>, stiffness: Option<[f64; NJ]>| {
+        let opts = UrdfOptions { tip_link: tip.map(str::to_string), stiffness, ..UrdfOptions::default() };
+        read_urdf_file(path, &opts).map_err(|e| e.to_string())
+    }
+}
+
+/// Load a job file with the URDF loader of [`urdf_loader`].
+pub fn load_job(path: &Path) -> Result<Job, String> {
+    let loader = urdf_loader();
+    let l: UrdfLoader<'_> = &loader;
+    Job::load(path, l).map_err(|e| e.to_string())
+}
+
 impl Job {
     /// Read and validate a job file from disk.
     pub fn load(path: &Path, urdf: UrdfLoader<'_>) -> Result<Job, JobError> {
@@ -484,7 +510,7 @@ impl Job {
                 None => err(msg),
             }
         })?;
-        let dynamics = crate::dynamic_model::dynamics_settings_in(&raw.dynamics, text, base_dir)
+        let dynamics = crate::inputs::dynamics::dynamics_settings_in(&raw.dynamics, text, base_dir)
             .map_err(|(message, position)| JobError { file: file.to_path_buf(), position, message })?;
         Job::from_file(raw, file, base_dir, urdf, dynamics).map_err(err)
     }
@@ -494,7 +520,7 @@ impl Job {
         file: &Path,
         base_dir: &Path,
         urdf: UrdfLoader<'_>,
-        dynamics: crate::dynamic_model::DynamicsSettings,
+        dynamics: crate::inputs::dynamics::DynamicsSettings,
     ) -> Result<Job, String> {
         let positive = |key: &str, v: f64, unit: &str| -> Result<f64, String> {
             if v.is_finite() && v > 0.0 { Ok(v) } else { Err(format!("{key}: expected a positive number of {unit}, got {v}")) }
@@ -678,10 +704,10 @@ impl Job {
             other => return Err(format!("tolerance_metric: expected \"mean\" or \"peak\", got \"{other}\"")),
         };
         let report_colour = match raw.output.report_colour.as_deref().unwrap_or("magnitude") {
-            "magnitude" => crate::html_report::DeviationColour::Magnitude,
-            "x" => crate::html_report::DeviationColour::Axis(0),
-            "y" => crate::html_report::DeviationColour::Axis(1),
-            "z" => crate::html_report::DeviationColour::Axis(2),
+            "magnitude" => DeviationColour::Magnitude,
+            "x" => DeviationColour::Axis(0),
+            "y" => DeviationColour::Axis(1),
+            "z" => DeviationColour::Axis(2),
             other => return Err(format!("output.report_colour: expected \"magnitude\", \"x\", \"y\" or \"z\", got \"{other}\"")),
         };
         // Operations
@@ -914,10 +940,10 @@ mod tests {
 
     #[test]
     fn dynamics_table_is_read_and_bad_values_are_located() {
-        assert_eq!(load(MIN).unwrap().dynamics, crate::dynamic_model::DynamicsSettings::default());
+        assert_eq!(load(MIN).unwrap().dynamics, crate::inputs::dynamics::DynamicsSettings::default());
         let job =
             load(&format!("[dynamics]\nlinks = \"flexible\"\ndrives = \"computed-torque\"\nbandwidth_hz = 30\n{MIN}")).unwrap();
-        assert!(matches!(job.dynamics.links, crate::dynamic_model::LinkModel::Flexible { modes: 4, .. }));
+        assert!(matches!(job.dynamics.links, crate::inputs::dynamics::LinkModel::Flexible { modes: 4, .. }));
         assert!(
             matches!(job.dynamics.drives, robomach::multibody_assembly::DriveModel::ComputedTorque(g) if g.bandwidth_hz == 30.0)
         );

@@ -15,9 +15,9 @@ use std::path::Path;
 use robomach::deviation::{AxisSummary, DeviationSummary, PointDeviation, PointStatus};
 use rust_xlsxwriter::{Format, FormatAlign, Workbook, Worksheet, XlsxError};
 
-pub use crate::atomic_write::{OutputCause, OutputError};
-use crate::atomic_write::{save_workbook_atomic, write_atomic};
-use crate::excel_interchange::MAX_DATA_ROWS;
+use crate::inputs::excel_interchange::MAX_DATA_ROWS;
+pub use crate::outputs::atomic_write::{OutputCause, OutputError};
+use crate::outputs::atomic_write::{save_workbook_atomic, write_atomic};
 
 /// Name of the summary sheet.
 pub const SUMMARY_SHEET: &str = "Summary";
@@ -266,7 +266,14 @@ fn build_deviation_workbook(
     // Three-colour scale on every deviation column (one rule per column).
     let n = points.len() as u32;
     for c in point_column("dx base mean [mm]")..=point_column("wall-normal mean [mm]") {
-        crate::workbook_charts::three_colour_scale(sheet, 1, n, c, c, crate::workbook_charts::SCALE_GOOD_TO_BAD)?;
+        crate::outputs::workbook_charts::three_colour_scale(
+            sheet,
+            1,
+            n,
+            c,
+            c,
+            crate::outputs::workbook_charts::SCALE_GOOD_TO_BAD,
+        )?;
     }
     Ok(())
 }
@@ -278,7 +285,7 @@ fn point_column(header: &str) -> u16 {
 
 /// Charts of the main series on the summary sheet (right of the tables), from the "Points" sheet.
 fn add_point_charts(ws: &mut Worksheet, n: usize) -> Result<(), XlsxError> {
-    use crate::workbook_charts::{ChartData, insert_charts, line_chart};
+    use crate::outputs::workbook_charts::{ChartData, insert_charts, line_chart};
     if n == 0 {
         return Ok(());
     }
@@ -567,7 +574,7 @@ pub fn write_summary_csv(path: &Path, summary: &DeviationSummary) -> Result<(), 
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use crate::atomic_write::tests::test_dir;
+    use crate::outputs::atomic_write::tests::test_dir;
     use calamine::{Data, Reader, open_workbook_auto};
     use nalgebra::Vector3;
     use robomach::deviation::{Configuration, PeriodStats, SingularityProximity};

@@ -1,48 +1,15 @@
-//! `robomach rewrite`: offline edits of a robot or NC program without optimization: feed
-//! scaling or a fixed feed (all cutting motions, or a motion or line range), a new workpiece
-//! placement (written as the dialect's frame, [`crate::program_rewrite::placement_edit`]) and
-//! paging; written through the dialect's writer with the policy of
-//! [`crate::program_rewrite::write_rewritten`].
+//! `robomach rewrite PROGRAM`: offline edits of a robot or NC program without optimization
+//! (new feeds, a new workpiece placement, pages; [`crate::pipeline::rewrite`]), written through
+//! the dialect's writer with the policy of [`write_rewritten`]: every other byte is kept.
 
-use crate::job::Job;
-use crate::nc::motion_toolpath::{ToolpathContext, motions_to_toolpath};
+use crate::inputs::job::Job;
+use crate::nc::NcOptions;
 use crate::nc::registry::read_program;
-use crate::nc::{FeedEdit, NcOptions, ProgramEdits};
-use crate::program_rewrite::{Destination, placement_edit, rewrite_program, write_rewritten};
-use robomach::cell::{Cell, Placement};
-use robomach::kinematics::Chain;
-use robomach::robot::Robot;
-use robomach::toolpath::MotionKind;
-use std::collections::BTreeMap;
+use crate::outputs::programs::{Destination, write_rewritten};
+use crate::pipeline::program_edits::rewrite_program;
+use crate::pipeline::rewrite::{NumberRange, RewriteEdits, rewrite_edits};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-
-/// An inclusive range of 1-based numbers (`A-B`, or `A` for one).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct NumberRange {
-    /// First (1-based).
-    pub first: usize,
-    /// Last (1-based, inclusive).
-    pub last: usize,
-}
-
-impl NumberRange {
-    /// Parse `A-B` or `A` (1-based, `A <= B`).
-    pub fn parse(what: &str, s: &str) -> Result<Self, String> {
-        let num = |t: &str| t.trim().parse::<usize>().ok().filter(|n| *n >= 1);
-        let (a, b) = match s.split_once('-') {
-            Some((a, b)) => (num(a), num(b)),
-            None => (num(s), num(s)),
-        };
-        match (a, b) {
-            (Some(first), Some(last)) if first <= last => Ok(NumberRange { first, last }),
-            _ => Err(format!("{what}: \"{s}\": expected a range FIRST-LAST of numbers from 1 (e.g. 3-40), or one number")),
-        }
-    }
-    fn contains(&self, n: usize) -> bool {
-        (self.first..=self.last).contains(&n)
-    }
-}
 
 /// What `robomach rewrite` changes and where it writes.
 #[derive(Debug, Clone, Default)]
@@ -71,8 +38,23 @@ pub struct RewriteRequest {
     pub in_place: bool,
 }
 
-/// Run `robomach rewrite`; returns the text the CLI prints.
-pub fn rewrite(req: &RewriteRequest, load_job: &dyn Fn(&Path) -> Result<Job, String>) -> Result<String, String> {
+impl RewriteRequest {
+    /// The edits asked for.
+    pub fn edits(&self) -> RewriteEdits {
+        RewriteEdits {
+            feed_scale: self.feed_scale,
+            feed_mm_min: self.feed_mm_min,
+            motions: self.motions,
+            lines: self.lines,
+            placement_mm: self.placement_mm,
+            rotation_deg: self.rotation_deg,
+            max_lines_per_page: self.max_lines_per_page,
+        }
+    }
+}
+
+/// Run `robomach rewrite` (job files read with `load_job`); returns the text the CLI prints.
+pub fn run(req: &RewriteRequest, load_job: &dyn Fn(&Path) -> Result<Job, String>) -> Result<String, String> {
     let destination = match (&req.out, req.in_place) {
         (Some(_), true) => return Err("-o and --in-place: expected one of them".into()),
         (Some(o), false) => Destination::Output(o),
@@ -84,67 +66,11 @@ pub fn rewrite(req: &RewriteRequest, load_job: &dyn Fn(&Path) -> Result<Job, Str
             ));
         }
     };
-    if req.feed_scale.is_some() && req.feed_mm_min.is_some() {
-        return Err("--feed-scale and --feed-mm-min: expected one of them".into());
-    }
-    if let Some(s) = req.feed_scale.filter(|s| !(s.is_finite() && *s > 0.0)) {
-        return Err(format!("--feed-scale {s}: expected a positive number"));
-    }
-    if let Some(f) = req.feed_mm_min.filter(|f| !(f.is_finite() && *f > 0.0)) {
-        return Err(format!("--feed-mm-min {f}: expected a positive number"));
-    }
-    if (req.motions.is_some() || req.lines.is_some()) && req.feed_scale.is_none() && req.feed_mm_min.is_none() {
-        return Err("--motions/--lines select the motions of a feed edit: expected --feed-scale or --feed-mm-min".into());
-    }
-    if req.rotation_deg.is_some() && req.placement_mm.is_none() {
-        return Err("--rotation-deg: expected it with --placement-mm X,Y,Z".into());
-    }
-    if req.max_lines_per_page == Some(0) {
-        return Err("--max-lines-per-page 0: expected a positive number".into());
-    }
+    req.edits().validate()?;
     let job = req.job.as_deref().map(load_job).transpose()?;
     let options = job.as_ref().map_or_else(NcOptions::default, |j| j.nc_options.clone());
     let program = read_program(&req.program, &options).map_err(|e| e.to_string())?;
-    let robot = job.as_ref().map_or_else(Robot::gp225, |j| j.robot.clone());
-    let cell = job.as_ref().map_or_else(Cell::default_demo, |j| j.cell);
-    let mut edits = ProgramEdits { max_lines_per_file: req.max_lines_per_page, ..ProgramEdits::default() };
-    // Feeds: the programmed TCP feed of each cutting motion, from the motion model.
-    if req.feed_scale.is_some() || req.feed_mm_min.is_some() {
-        let chain = Chain::new(&robot);
-        let ctx = ToolpathContext { chain: &chain, tcp: cell.tcp_frame(), part_in_base: cell.part_in_base() };
-        let chord = job.as_ref().map_or(options.chord_tolerance, |j| j.chord_tolerance);
-        let vertices = motions_to_toolpath(&program, &ctx, chord).map_err(|e| e.to_string())?;
-        let mut feed_of: BTreeMap<usize, f64> = BTreeMap::new();
-        for v in vertices.iter().filter(|v| v.kind == MotionKind::Feed) {
-            feed_of.entry(v.motion).or_insert(v.feed);
-        }
-        for (&m, &f) in &feed_of {
-            let motion = &program.motions[m];
-            if req.motions.is_some_and(|r| !r.contains(m + 1))
-                || req.lines.is_some_and(|r| motion.statement.file != 0 || !r.contains(motion.statement.line))
-            {
-                continue;
-            }
-            let new = req.feed_scale.map_or_else(|| req.feed_mm_min.unwrap_or(0.0) / 60e3, |s| s * f);
-            edits.feeds.insert(m, FeedEdit::Set(new));
-        }
-        if edits.feeds.is_empty() {
-            return Err(format!(
-                "{}: no cutting motion is selected: expected a range with linear, circular or spline motions",
-                req.program.display()
-            ));
-        }
-    }
-    if let Some([x, y, z]) = req.placement_mm {
-        let Some(j) = &job else {
-            return Err(
-                "--placement-mm: expected --job JOB.toml (the table and the placement the program was written for)".into()
-            );
-        };
-        let rotation = req.rotation_deg.map_or(j.cell.placement.rotation, f64::to_radians);
-        let new = Cell { placement: Placement { x: x * 1e-3, y: y * 1e-3, z: z * 1e-3, rotation }, ..j.cell };
-        edits.placement = placement_edit(&j.cell, &new);
-    }
+    let edits = rewrite_edits(&program, &req.program, job.as_ref(), &options, &req.edits())?;
     let files = rewrite_program(&program, &edits, &options).map_err(|e| e.to_string())?;
     let written = write_rewritten(&program, &files, destination)?;
     let mut t = String::new();
@@ -186,8 +112,14 @@ pub fn rewrite(req: &RewriteRequest, load_job: &dyn Fn(&Path) -> Result<Job, Str
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use crate::nc::motion_toolpath::{ToolpathContext, motions_to_toolpath};
     use crate::nc::{Feed, FrameId, NcProgram, Target};
     use nalgebra::Vector3;
+    use robomach::cell::{Cell, Placement};
+    use robomach::kinematics::Chain;
+    use robomach::robot::Robot;
+    use robomach::toolpath::MotionKind;
+    use std::collections::BTreeMap;
 
     fn samples() -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../samples")
@@ -268,7 +200,7 @@ mod tests {
     }
 
     fn load(p: &Path) -> Result<Job, String> {
-        crate::cli::load_job(p)
+        crate::inputs::job::load_job(p)
     }
 
     /// Each sample: `--feed-scale 0.8` into a new directory; re-parsed, every cutting motion has
@@ -289,7 +221,7 @@ mod tests {
                 out: Some(out.clone()),
                 ..Default::default()
             };
-            let text = rewrite(&req, &load).unwrap_or_else(|e| panic!("{prog}: {e}"));
+            let text = run(&req, &load).unwrap_or_else(|e| panic!("{prog}: {e}"));
             let before = read_program(&path, &j.nc_options).unwrap();
             let after = read_program(&out.join(path.file_name().unwrap()), &j.nc_options)
                 .unwrap_or_else(|e| panic!("{prog}: {e}\n{text}"));
@@ -361,7 +293,7 @@ mod tests {
             out: Some(dir.join("main")),
             ..Default::default()
         };
-        assert!(rewrite(&main, &load).unwrap_err().contains("PULSE"), "joint targets in the base cannot follow a placement");
+        assert!(run(&main, &load).unwrap_err().contains("PULSE"), "joint targets in the base cannot follow a placement");
         for (k, prog) in PROGRAMS.iter().enumerate().skip(1) {
             let path = samples().join(prog);
             let out = dir.join(format!("out{k}"));
@@ -372,7 +304,7 @@ mod tests {
                 out: Some(out.clone()),
                 ..Default::default()
             };
-            let text = rewrite(&req, &load).unwrap_or_else(|e| panic!("{prog}: {e}"));
+            let text = run(&req, &load).unwrap_or_else(|e| panic!("{prog}: {e}"));
             let before = read_program(&path, &j.nc_options).unwrap();
             let after = read_program(&out.join(path.file_name().unwrap()), &j.nc_options)
                 .unwrap_or_else(|e| panic!("{prog}: {e}\n{text}"));
@@ -423,7 +355,7 @@ mod tests {
             out: Some(out.clone()),
             ..Default::default()
         };
-        rewrite(&req, &load).unwrap();
+        run(&req, &load).unwrap();
         let after = read_program(&out, &NcOptions::default()).unwrap();
         let f1 = cutting_feeds(&after, &cell);
         for (m, a) in &f0 {
@@ -438,7 +370,7 @@ mod tests {
             out: Some(dir.join("none.nc")),
             ..Default::default()
         };
-        assert!(rewrite(&req, &load).unwrap_err().contains("no cutting motion"), "motions 1-2 are rapids");
+        assert!(run(&req, &load).unwrap_err().contains("no cutting motion"), "motions 1-2 are rapids");
         assert!(NumberRange::parse("--motions", "5-3").is_err() && NumberRange::parse("--motions", "0").is_err());
         assert_eq!(NumberRange::parse("--lines", "7").unwrap(), NumberRange { first: 7, last: 7 });
         let _ = std::fs::remove_dir_all(&dir);
@@ -455,11 +387,11 @@ mod tests {
         let original: Vec<String> =
             ["MAIN.JBI", "ROUGH.JBI", "FINISH.JBI"].iter().map(|f| std::fs::read_to_string(dir.join(f)).unwrap()).collect();
         let base = RewriteRequest { program: main.clone(), job: Some(job.clone()), feed_scale: Some(0.9), ..Default::default() };
-        assert!(rewrite(&base, &load).unwrap_err().contains("--in-place"), "no destination");
+        assert!(run(&base, &load).unwrap_err().contains("--in-place"), "no destination");
         let onto = RewriteRequest { out: Some(dir.clone()), ..base.clone() };
-        assert!(rewrite(&onto, &load).unwrap_err().contains("--in-place"), "-o onto the program's own directory");
+        assert!(run(&onto, &load).unwrap_err().contains("--in-place"), "-o onto the program's own directory");
         assert_eq!(std::fs::read_to_string(&main).unwrap(), original[0]);
-        let t = rewrite(&RewriteRequest { in_place: true, ..base.clone() }, &load).unwrap();
+        let t = run(&RewriteRequest { in_place: true, ..base.clone() }, &load).unwrap();
         // MAIN has only joint moves: the called jobs change, each with a backup.
         for (f, o) in ["ROUGH.JBI", "FINISH.JBI"].iter().zip(&original[1..]) {
             assert_eq!(&std::fs::read_to_string(dir.join(format!("{f}.bak"))).unwrap(), o, "{t}");
@@ -477,7 +409,7 @@ mod tests {
         let out = dir.join("pages");
         let req =
             RewriteRequest { program: path.clone(), max_lines_per_page: Some(40), out: Some(out.clone()), ..Default::default() };
-        let t = rewrite(&req, &load).unwrap();
+        let t = run(&req, &load).unwrap();
         let before = read_program(&path, &NcOptions::default()).unwrap();
         let after = read_program(&out.join("POCKET_FINISH.LS"), &NcOptions::default()).unwrap();
         assert!(after.files.len() > 2, "{t}");

@@ -1,4 +1,5 @@
-//! A progress bar that appears only when a run takes longer than a second (indicatif, stderr).
+//! Progress bars that appear only when a stage takes longer than a second (indicatif, stderr):
+//! the CLI's [`Progress`](crate::pipeline::Progress) for the pipeline.
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -44,5 +45,27 @@ impl DelayedProgress {
         if self.shown.load(Ordering::Relaxed) {
             self.bar.finish_and_clear();
         }
+    }
+}
+
+impl crate::pipeline::StageProgress for DelayedProgress {
+    fn update(&self, done: usize, total: usize) {
+        DelayedProgress::update(self, done, total);
+    }
+    fn finish(&self) {
+        DelayedProgress::finish(self);
+    }
+}
+
+/// Progress bars on stderr for the pipeline's long stages (none when `enabled` is false).
+#[derive(Debug, Clone, Copy)]
+pub struct Bars {
+    /// Whether bars are drawn (`--quiet` turns them off).
+    pub enabled: bool,
+}
+
+impl crate::pipeline::Progress for Bars {
+    fn start(&self, stage: &str, total: usize) -> Box<dyn crate::pipeline::StageProgress + '_> {
+        Box::new(DelayedProgress::new(stage, total, self.enabled))
     }
 }

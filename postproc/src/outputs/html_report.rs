@@ -7,24 +7,16 @@
 //! `report_data.rs` for the builders from runs. Inputs are SI (m, N, m/s, s); the report shows
 //! mm, N, mm/min and s. The document is well-formed XML (polyglot HTML), so tests parse it.
 
-use crate::atomic_write::{OutputError, write_atomic_bytes};
-use crate::svg_plot::{
+pub use crate::inputs::job::DeviationColour;
+use crate::outputs::atomic_write::{OutputError, write_atomic_bytes};
+use crate::outputs::svg_plot::{
     Anchor, Axes, AxesSpec, LinearScale, Oblique, Style, Svg, TOLERANCE_COLOUR, TextStyle, VIRIDIS, colour_bar, escape_xml,
     nice_step, nice_ticks, tick_label,
 };
+use crate::pipeline::report_maps::{Footprint, StiffnessMaps, StiffnessSlice};
 use robomach::deviation::{DeviationSummary, PointDeviation, ToleranceMetric};
 use std::fmt::Write as _;
 use std::path::Path;
-
-/// What colours the toolpath in the deviation maps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum DeviationColour {
-    /// The deviation magnitude the tolerance is checked against (period mean or peak).
-    #[default]
-    Magnitude,
-    /// The signed period-mean deviation along one robot-base axis (0 = x, 1 = y, 2 = z).
-    Axis(usize),
-}
 
 /// One plan (a setup and feeds with its prediction): the initial plan, an optimized one, ...
 #[derive(Debug, Clone)]
@@ -41,39 +33,6 @@ pub struct ReportPlan<'a> {
     pub process_time: Option<f64>,
     /// The setup in words (placement, tool spin).
     pub setup: String,
-}
-
-/// A footprint outline [m] with the plan it belongs to.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Footprint {
-    /// Plan name.
-    pub plan: String,
-    /// Closed outline (x, y) [m].
-    pub outline: Vec<[f64; 2]>,
-}
-
-/// One z-slice of the stiffness maps (Eq. 15).
-#[derive(Debug, Clone, PartialEq)]
-pub struct StiffnessSlice {
-    /// Height in the table frame [m].
-    pub z: f64,
-    /// K_x, K_y, K_z [N/m], row-major (row = y index, column = x index); NaN where no pose.
-    pub k: [Vec<f64>; 3],
-}
-
-/// Stiffness maps on a grid in the table frame.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StiffnessMaps {
-    /// Grid x values [m] (table frame).
-    pub x: Vec<f64>,
-    /// Grid y values [m].
-    pub y: Vec<f64>,
-    /// Slices, bottom first.
-    pub slices: Vec<StiffnessSlice>,
-    /// Workpiece footprints in the table frame, one per plan.
-    pub footprints: Vec<Footprint>,
-    /// How the maps were computed (load, tool axis).
-    pub note: String,
 }
 
 /// The cell seen from above, robot base frame.
@@ -1070,7 +1029,7 @@ mod tests {
         // The unreachable point is marked, the tolerance shows on the colour bar and as a line.
         assert!(html.contains("tolerance 0.150 mm") && html.contains(">tol</text>"));
         // The NaN stiffness cell is drawn in the no-data grey.
-        assert!(html.contains(&crate::svg_plot::NO_DATA.hex()));
+        assert!(html.contains(&crate::outputs::svg_plot::NO_DATA.hex()));
     }
 
     #[test]

@@ -1,0 +1,34 @@
+//! `robomach export-excel PROGRAM --job JOB`: the Excel interchange (time, joint angles, forces;
+//! plus the predicted deviations) of a program of any dialect with a job's settings.
+
+use crate::cli::{load_job, outputs_text};
+use crate::inputs::job_inputs::{is_interchange, load_operation};
+use crate::outputs::interchange_workbook::{default_output, write_excel_export};
+use crate::pipeline::interchange_export::{already_interchange, export_program};
+use std::path::Path;
+
+/// Export `program` with the settings of the job file `job_path` and its operation `operation`
+/// (1-based) to `out` (default: `PROGRAM-interchange.xlsx` beside the program).
+pub fn run(program: &Path, job_path: &Path, out: Option<&Path>, operation: usize) -> Result<String, String> {
+    if operation == 0 {
+        return Err("--operation: expected the 1-based number of an [[operation]] of the job, got 0".into());
+    }
+    let job = load_job(job_path)?;
+    let out = out.map(Path::to_path_buf).unwrap_or_else(|| default_output(program));
+    if out.canonicalize().ok().is_some_and(|o| program.canonicalize().ok() == Some(o)) {
+        return Err(format!("{}: the output would overwrite the program: expected another -o", out.display()));
+    }
+    if is_interchange(program) {
+        return Err(already_interchange(program).into());
+    }
+    let input = load_operation(program, &job.nc_options)?;
+    let e = export_program(&job, program, input, operation - 1)?;
+    write_excel_export(&out, &e).map_err(|e| e.to_string())?;
+    let mut t =
+        format!("{}: {} rows over {:.3} s\n", program.display(), e.table.len(), e.table.time.last().copied().unwrap_or(0.0));
+    for w in &e.simulation.warnings {
+        t.push_str(&format!("  warning: {w}\n"));
+    }
+    t.push_str(&outputs_text(&[out]));
+    Ok(t)
+}

@@ -1,0 +1,38 @@
+//! `robomach optimize JOB`: re-place the workpiece, schedule the feed (published Eq. 16/17 and
+//! robomach's model-based way), compensate the deflection; writes the setup, the programs and a
+//! before/after table.
+
+use crate::cli::progress::Bars;
+use crate::cli::{job_stem, load_job, output_dir, outputs_text};
+use crate::inputs::load_job_inputs;
+use crate::outputs::optimize_files::write_optimize_files;
+use crate::outputs::text::before_after_text;
+use crate::pipeline::optimize::optimize;
+use crate::pipeline::program_edits::{CompensationEditSettings, FeedEditSettings, compensated_programs, scheduled_programs};
+use crate::pipeline::report_maps::optimization_maps;
+use std::path::Path;
+
+/// Optimize the job file `job_path` and write the outputs into `out` (default: the job's).
+pub fn run(job_path: &Path, out: Option<&Path>, progress: bool) -> Result<String, String> {
+    let job = load_job(job_path)?;
+    let inputs = load_job_inputs(&job)?;
+    let o = optimize(&job, &inputs, &Bars { enabled: progress })?;
+    let dir = output_dir(out, &job);
+    let scheduled = scheduled_programs(&job, &inputs, &o.points, &o.ours.feed, &o.ours.cell, &FeedEditSettings::default())?;
+    let compensated = match &o.compensation {
+        Some(c) => Some(compensated_programs(
+            &job,
+            &inputs,
+            &o.points,
+            &c.points,
+            &o.ours.feed,
+            &o.ours.cell,
+            &CompensationEditSettings::default(),
+        )?),
+        None => None,
+    };
+    let maps = if job.report { optimization_maps(&job, &o) } else { None };
+    let w = write_optimize_files(&job, &inputs, &o, &scheduled, compensated.as_ref(), maps, &dir, &job_stem(job_path))?;
+    let notes: String = w.notes.iter().map(|n| format!("note: {n}\n")).collect();
+    Ok(format!("{}\n{}{notes}{}", job.title, before_after_text(&o), outputs_text(&w.files)))
+}

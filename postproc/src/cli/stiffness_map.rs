@@ -1,0 +1,77 @@
+//! `robomach stiffness-map`: Eq. 15 stiffness maps on a grid above the rotary table (table
+//! frame, mm); writes `stiffness-map.csv` and, where it fits a sheet, `stiffness-map.xlsx`.
+
+use crate::cli::progress::Bars;
+use crate::cli::{load_job, outputs_text, parse_list};
+use crate::outputs::stiffness_map_tables::{write_map_csv, write_map_workbook};
+use crate::pipeline::stiffness::{StiffnessMapRun, stiffness_map_run};
+use nalgebra::Vector3;
+use robomach::robot::{Joints, Robot};
+use robomach::stiffness_map::{MapGrid, MapStatus};
+use std::path::Path;
+
+/// The map of `box_mm` ("xmin,xmax,ymin,ymax,zmin,zmax", table frame) every `spacing_mm`; robot,
+/// cell and TCP from `job`, else the GP225 demo cell; written into `out`.
+pub fn run(
+    job: Option<&Path>,
+    box_mm: &str,
+    spacing_mm: f64,
+    best_spin: Option<usize>,
+    out: &Path,
+    progress: bool,
+) -> Result<String, String> {
+    let (robot, cell, path) = match job {
+        Some(p) => {
+            let j = load_job(p)?;
+            (j.robot, j.cell, j.path)
+        }
+        None => {
+            let cell = robomach::cell::Cell::default_demo();
+            let home = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
+            (Robot::gp225(), cell, robomach::quasi_static::PathSettings { home, ..Default::default() })
+        }
+    };
+    let b = parse_list::<6>("--box-mm", box_mm)?;
+    let grid = MapGrid {
+        min: Vector3::new(b[0], b[2], b[4]) * 1e-3,
+        max: Vector3::new(b[1], b[3], b[5]) * 1e-3,
+        spacing: spacing_mm * 1e-3,
+    };
+    grid.validate().map_err(|e| format!("--box-mm/--spacing-mm: {e}"))?;
+    let StiffnessMapRun { points, seconds } =
+        stiffness_map_run(&robot, &cell, &path, &grid, best_spin, &Bars { enabled: progress })?;
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: cannot create the output directory: {e}", out.display()))?;
+    let csv = out.join("stiffness-map.csv");
+    write_map_csv(&csv, &points).map_err(|e| e.to_string())?;
+    let mut files = vec![csv];
+    let [nx, ny, nz] = grid.counts();
+    if nz <= 255 && nx * 3 < 16000 {
+        let xlsx = out.join("stiffness-map.xlsx");
+        write_map_workbook(&xlsx, &grid, &points).map_err(|e| e.to_string())?;
+        files.push(xlsx);
+    }
+    let ok: Vec<&robomach::stiffness_map::MapPoint> = points.iter().filter(|p| p.status == MapStatus::Ok).collect();
+    let min = |i: usize| ok.iter().map(|p| p.stiffness[i]).fold(f64::INFINITY, f64::min) / 1e3;
+    let max = |i: usize| ok.iter().map(|p| p.stiffness[i]).fold(0.0, f64::max) / 1e3;
+    let mut t = format!(
+        "stiffness map: {} points ({nx} x {ny} x {nz}, {spacing_mm} mm), {} ok, {} out of limits, {} unreachable, {:.2} s\n",
+        points.len(),
+        ok.len(),
+        points.iter().filter(|p| p.status == MapStatus::OutOfLimits).count(),
+        points.iter().filter(|p| p.status == MapStatus::Unreachable).count(),
+        seconds
+    );
+    if !ok.is_empty() {
+        t.push_str(&format!(
+            "  K_x {:.1} .. {:.1}, K_y {:.1} .. {:.1}, K_z {:.1} .. {:.1} N/mm\n",
+            min(0),
+            max(0),
+            min(1),
+            max(1),
+            min(2),
+            max(2)
+        ));
+    }
+    t.push_str(&outputs_text(&files));
+    Ok(t)
+}

@@ -1,0 +1,246 @@
+//! The files of an `optimize` run: the before/after table (CSV), the re-placed setup (a job
+//! fragment), the scheduled and compensated programs (in their own dialects where possible, else
+//! G-code), the Excel interchange of the scheduled plan, the workbook and the HTML report.
+
+use crate::inputs::excel_interchange::{DEFAULT_JOINT_NAMES, InterchangeTable};
+use crate::inputs::job::Job;
+use crate::inputs::job_inputs::JobInputs;
+use crate::outputs::atomic_write::{save_workbook_atomic, write_atomic_bytes};
+use crate::outputs::interchange_workbook::write_interchange;
+use crate::outputs::programs::{toolpath_gcode, write_plan_programs};
+use crate::outputs::report_data::{optimization_report, write_report};
+use crate::pipeline::RunError;
+use crate::pipeline::interchange_export::interchange_from_simulation;
+use crate::pipeline::optimize::{Optimization, Plan, improvement, table_rows};
+use crate::pipeline::program_edits::PlanPrograms;
+use crate::pipeline::report_maps::StiffnessMaps;
+use robomach::toolpath::ClPoint;
+use rust_xlsxwriter::{Format, Workbook};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The Excel interchange of a plan: time from the feeds, joint angles from its poses, mean
+/// forces in the robot base.
+pub fn plan_interchange(points: &[ClPoint], p: &Plan) -> InterchangeTable {
+    interchange_from_simulation(points, &p.feed, &p.simulation).0
+}
+
+/// What [`write_optimize_outputs`] wrote.
+#[derive(Debug, Clone, Default)]
+pub struct OptimizeOutputs {
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// What could not be written in the program's own dialect, and why.
+    pub notes: Vec<String>,
+}
+
+/// Write the optimization outputs into `dir`: the before/after table, the re-placed setup, the
+/// scheduled program in its own dialect where it is a dialect program (`scheduled`, from
+/// [`scheduled_programs`](crate::pipeline::program_edits::scheduled_programs), into
+/// `<stem>-scheduled/`), else as G-code, the compensated program likewise (`compensated`, into
+/// `<stem>-compensated/`, else `<stem>-compensated.nc`), the Excel interchange, the workbook
+/// and the HTML report (with the stiffness maps `maps`, if computed).
+#[allow(clippy::too_many_arguments)]
+pub fn write_optimize_files(
+    job: &Job,
+    inputs: &JobInputs,
+    o: &Optimization,
+    scheduled: &PlanPrograms,
+    compensated: Option<&PlanPrograms>,
+    maps: Option<StiffnessMaps>,
+    dir: &Path,
+    stem: &str,
+) -> Result<OptimizeOutputs, RunError> {
+    std::fs::create_dir_all(dir).map_err(|e| RunError(format!("{}: cannot create the output directory: {e}", dir.display())))?;
+    let io = |p: &Path, e: std::io::Error| RunError(format!("{}: {e}", p.display()));
+    let mut files = Vec::new();
+    // Before/after table (CSV) and the text.
+    let mut csv = String::from("quantity,unit,initial,published,published improvement %,robomach,robomach improvement %\n");
+    for (name, unit, f) in table_rows() {
+        let i = f(&o.initial);
+        let (pv, pi) = o
+            .published
+            .as_ref()
+            .map_or((String::new(), String::new()), |p| (format!("{:.6}", f(p)), format!("{:.2}", improvement(i, f(p)))));
+        let _ = writeln!(csv, "{name},{unit},{i:.6},{pv},{pi},{:.6},{:.2}", f(&o.ours), improvement(i, f(&o.ours)));
+    }
+    let p = dir.join(format!("{stem}-before-after.csv"));
+    write_atomic_bytes(&p, csv.as_bytes()).map_err(|e| io(&p, e))?;
+    files.push(p);
+    // Re-placed setup as a job fragment.
+    let pl = &o.ours.cell.placement;
+    let setup = format!(
+        "# robomach optimize: re-placed setup for {}\n# paste into the job file (replaces [placement] and path.tool_spin_deg)\n[placement]\nx_mm = {:.3}\ny_mm = {:.3}\nz_mm = {:.3}\nrotation_deg = {:.4}\n\n[path]\ntool_spin_deg = {:.4}\n",
+        job.source.display(),
+        pl.x * 1e3,
+        pl.y * 1e3,
+        pl.z * 1e3,
+        pl.rotation.to_degrees(),
+        o.ours.cell.tool_spin.to_degrees()
+    );
+    let p = dir.join(format!("{stem}-setup.toml"));
+    write_atomic_bytes(&p, setup.as_bytes()).map_err(|e| io(&p, e))?;
+    files.push(p);
+    // Scheduled programs in their own dialects (feeds and the new placement); the G-code
+    // toolpath writer for the operations that cannot be (and for the compensated toolpath).
+    let mut notes = Vec::new();
+    let written = write_plan_programs(inputs, scheduled, &dir.join(format!("{stem}-scheduled"))).map_err(RunError)?;
+    for (_, w) in &written {
+        files.extend(w.iter().map(|w| w.path.clone()));
+    }
+    notes.extend(scheduled.notes.iter().cloned());
+    if written.is_empty() || !scheduled.not_rewritten.is_empty() {
+        let p = dir.join(format!("{stem}-scheduled.nc"));
+        write_atomic_bytes(
+            &p,
+            toolpath_gcode(&format!("{}: feed-scheduled by robomach", job.title), &o.points, &o.ours.feed).as_bytes(),
+        )
+        .map_err(|e| io(&p, e))?;
+        files.push(p);
+    }
+    if let (Some(c), Some(compensated)) = (&o.compensation, compensated) {
+        let written = write_plan_programs(inputs, compensated, &dir.join(format!("{stem}-compensated"))).map_err(RunError)?;
+        for (_, w) in &written {
+            files.extend(w.iter().map(|w| w.path.clone()));
+        }
+        notes.extend(compensated.notes.iter().map(|n| format!("compensated program: {n}")));
+        // G-code for the operations not written in their dialect.
+        if written.is_empty() || !compensated.not_rewritten.is_empty() {
+            let p = dir.join(format!("{stem}-compensated.nc"));
+            let feeds: Vec<f64> = c.points.iter().map(|p| p.feed).collect();
+            write_atomic_bytes(
+                &p,
+                toolpath_gcode(
+                    &format!("{}: feed-scheduled and deflection-compensated by robomach", job.title),
+                    &c.points,
+                    &feeds,
+                )
+                .as_bytes(),
+            )
+            .map_err(|e| io(&p, e))?;
+            files.push(p);
+        }
+    }
+    let p = dir.join(format!("{stem}-scheduled-interchange.xlsx"));
+    write_interchange(&p, &plan_interchange(&o.points, &o.ours), &DEFAULT_JOINT_NAMES).map_err(|e| RunError(e.to_string()))?;
+    files.push(p);
+    // Workbook: before/after table, setups, feeds along the path.
+    let p = dir.join(format!("{stem}-optimize.xlsx"));
+    let mut wb = Workbook::new();
+    write_optimize_workbook(&mut wb, o).map_err(|e| RunError(format!("{}: {e}", p.display())))?;
+    save_workbook_atomic(&p, &mut wb).map_err(|e| RunError(e.to_string()))?;
+    files.push(p);
+    if job.report {
+        files.push(write_report(&optimization_report(job, o, maps), dir, stem)?);
+    }
+    Ok(OptimizeOutputs { files, notes })
+}
+
+fn write_optimize_workbook(wb: &mut Workbook, o: &Optimization) -> Result<(), rust_xlsxwriter::XlsxError> {
+    let bold = Format::new().set_bold();
+    let num = Format::new().set_num_format("0.000");
+    let ws = wb.add_worksheet();
+    ws.set_name("Before-After")?;
+    ws.set_column_width(0, 40)?;
+    let heads = ["", "initial", "published", "improvement %", "robomach", "improvement %"];
+    for (c, h) in heads.iter().enumerate() {
+        ws.write_string_with_format(0, c as u16, *h, &bold)?;
+    }
+    for (r, (name, unit, f)) in table_rows().into_iter().enumerate() {
+        let row = r as u32 + 1;
+        let label = if unit.is_empty() { name.to_string() } else { format!("{name} [{unit}]") };
+        ws.write_string(row, 0, label)?;
+        let i = f(&o.initial);
+        ws.write_number_with_format(row, 1, i, &num)?;
+        if let Some(p) = &o.published {
+            ws.write_number_with_format(row, 2, f(p), &num)?;
+            ws.write_number_with_format(row, 3, improvement(i, f(p)), &num)?;
+        }
+        ws.write_number_with_format(row, 4, f(&o.ours), &num)?;
+        ws.write_number_with_format(row, 5, improvement(i, f(&o.ours)), &num)?;
+    }
+    add_feed_charts(ws, o)?;
+    let ws = wb.add_worksheet();
+    ws.set_name("Setups")?;
+    for (c, h) in ["plan", "x [mm]", "y [mm]", "z [mm]", "rotation [deg]", "tool spin [deg]"].iter().enumerate() {
+        ws.write_string_with_format(0, c as u16, *h, &bold)?;
+    }
+    for (r, p) in o.plans().iter().enumerate() {
+        let row = r as u32 + 1;
+        let pl = &p.cell.placement;
+        ws.write_string(row, 0, &p.name)?;
+        for (c, v) in
+            [pl.x * 1e3, pl.y * 1e3, pl.z * 1e3, pl.rotation.to_degrees(), p.cell.tool_spin.to_degrees()].iter().enumerate()
+        {
+            ws.write_number_with_format(row, c as u16 + 1, *v, &num)?;
+        }
+    }
+    let ws = wb.add_worksheet_with_constant_memory()?;
+    ws.set_name("Feeds")?;
+    let heads = [
+        "index",
+        "x part [mm]",
+        "y part [mm]",
+        "z part [mm]",
+        "feed initial [mm/min]",
+        "feed published [mm/min]",
+        "feed robomach [mm/min]",
+        "|d| initial [mm]",
+        "|d| robomach [mm]",
+    ];
+    for (c, h) in heads.iter().enumerate() {
+        ws.write_string_with_format(0, c as u16, *h, &bold)?;
+    }
+    for (i, pt) in o.points.iter().enumerate() {
+        let row = i as u32 + 1;
+        ws.write_number(row, 0, i as f64)?;
+        for k in 0..3 {
+            ws.write_number(row, 1 + k as u16, pt.position[k] * 1e3)?;
+        }
+        ws.write_number(row, 4, o.initial.feed[i] * 60e3)?;
+        if let Some(p) = &o.published {
+            ws.write_number(row, 5, p.feed[i] * 60e3)?;
+        }
+        ws.write_number(row, 6, o.ours.feed[i] * 60e3)?;
+        for (c, plan) in [(7u16, &o.initial), (8, &o.ours)] {
+            let d = plan.simulation.points[i].deviation_base.mean.norm() * 1e3;
+            if d.is_finite() {
+                ws.write_number(row, c, d)?;
+            }
+        }
+    }
+    crate::outputs::workbook_charts::three_colour_scale(
+        ws,
+        1,
+        o.points.len() as u32,
+        7,
+        8,
+        crate::outputs::workbook_charts::SCALE_GOOD_TO_BAD,
+    )?;
+    Ok(())
+}
+
+/// Charts of the "Feeds" sheet's series, on the before/after sheet.
+fn add_feed_charts(ws: &mut rust_xlsxwriter::Worksheet, o: &Optimization) -> Result<(), rust_xlsxwriter::XlsxError> {
+    use crate::outputs::workbook_charts::{ChartData, insert_charts, line_chart};
+    if o.points.is_empty() {
+        return Ok(());
+    }
+    let data = ChartData { sheet: "Feeds", first_row: 1, last_row: o.points.len() as u32, x_col: 0 };
+    let mut feeds = vec![("initial", 4u16)];
+    if o.published.is_some() {
+        feeds.push(("published", 5));
+    }
+    feeds.push(("robomach", 6));
+    let charts = [
+        line_chart("Feed rate along the toolpath", "point index", "feed [mm/min]", &data, &feeds),
+        line_chart(
+            "Deviation magnitude before and after",
+            "point index",
+            "|d| period mean [mm]",
+            &data,
+            &[("initial", 7), ("robomach", 8)],
+        ),
+    ];
+    insert_charts(ws, 1, 7, &charts)
+}
