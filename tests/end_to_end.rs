@@ -95,7 +95,7 @@ fn stiffness_command_prints_the_oracle() {
     let o = robomach(&["stiffness"]);
     let (stdout, _) = text(&o);
     assert!(o.status.success());
-    // data.md oracle: 1/C = 707.6, 156.4, 428.0 N/mm; Eq. 15 K = 1054, 156.4, 534 N/mm
+    // `docs/data.md` oracle: 1/C = 707.6, 156.4, 428.0 N/mm; Eq. 15 K = 1054, 156.4, 534 N/mm
     assert!(stdout.contains("707.6, 156.4, 428.0"), "{stdout}");
     assert!(stdout.contains("K_y = 156.4"), "{stdout}");
     assert!(stdout.contains("156.4 / 395.3 / 819.7"), "{stdout}");
@@ -134,7 +134,7 @@ fn excel_interchange_rows_are_simulated() {
     use robomach::robot::Joints;
     use robomach_postproc::excel_interchange::{InterchangeTable, write_interchange};
     let dir = scratch("interchange");
-    // Two rows at the data.md oracle pose: no force, then the Eq. 15 force in the base.
+    // Two rows at the `docs/data.md` oracle pose: no force, then the Eq. 15 force in the base.
     let q = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
     let t = InterchangeTable {
         time: vec![0.0, 0.01],
@@ -149,7 +149,7 @@ fn excel_interchange_rows_are_simulated() {
     assert_eq!(rows.len(), 3);
     let c = ["dx base mean [mm]", "dy base mean [mm]", "dz base mean [mm]"].map(|n| column(&rows, n));
     let d: Vec<f64> = c.iter().map(|&i| rows[2][i].parse().unwrap()).collect();
-    // data.md: deflection (-0.0949, -0.6395, +0.1872) mm
+    // `docs/data.md`: deflection (-0.0949, -0.6395, +0.1872) mm
     assert!((d[0] + 0.0949).abs() < 1e-4 && (d[1] + 0.6395).abs() < 1e-4 && (d[2] - 0.1872).abs() < 1e-4, "{d:?}");
     let d0: f64 = rows[1][c[1]].parse().unwrap();
     assert_eq!(d0, 0.0);
@@ -480,7 +480,7 @@ fn dynamics_table_selects_flexible_links_for_simulate_and_modes() {
     assert_eq!(q_r, q_f, "the quasi-static model does not depend on [dynamics]");
     // Rigid links: the dynamic means follow the quasi-static ones (transients average out).
     assert!((d_r / q_r - 1.0).abs() < 0.03, "rigid: {d_r} vs {q_r}");
-    // Flexible links are softer (the link compliance adds to the joints': 3 % at the data.md
+    // Flexible links are softer (the link compliance adds to the joints': 3 % at the `docs/data.md`
     // pose), so the mean deviation is slightly larger, not identical.
     let ratio = d_f / d_r;
     eprintln!("sum of mean dy [mm]: quasi-static {q_r}, rigid dynamic {d_r}, flexible dynamic {d_f} (ratio {ratio})");
@@ -534,7 +534,7 @@ fn modes_writes_the_frequency_table_and_files() {
     assert_eq!(rows.len(), 7, "six joint-spring modes");
     let f = column(&rows, "frequency [Hz]");
     let freqs: Vec<f64> = rows[1..].iter().map(|r| r[f].parse().unwrap()).collect();
-    // a large robot's first modes lie at roughly 4-40 Hz (digital-model.md section 4), ascending
+    // a large robot's first modes lie at roughly 4-40 Hz (`docs/model.md` section 4), ascending
     assert!(freqs.windows(2).all(|w| w[0] <= w[1]) && freqs[0] > 4.0 && freqs[5] < 40.0, "{freqs:?}");
     let share = column(&rows, "static tool compliance share [%]");
     let total: f64 = rows[1..].iter().map(|r| r[share].parse::<f64>().unwrap()).sum();
@@ -561,7 +561,7 @@ fn frf_writes_magnitude_and_phase_per_component() {
     let rows = csv(&out.join("frf.csv"));
     assert_eq!(rows.len(), 202);
     assert_eq!(rows[0].len(), 19);
-    // static end: data.md oracle 1/C_yy = 156.4 N/mm -> |H_yy(0)| = 6.394 um/N, phase 0
+    // static end: `docs/data.md` oracle 1/C_yy = 156.4 N/mm -> |H_yy(0)| = 6.394 um/N, phase 0
     let yy = column(&rows, "|Hyy| [um/N]");
     let h0: f64 = rows[1][yy].parse().unwrap();
     assert!((h0 - 1e3 / 156.4).abs() < 4e-4 * h0, "{h0}");

@@ -8,7 +8,7 @@
 2. Builds the equivalent MJCF from those numbers (`mjcf()` below): a serial chain of bodies with
    world-aligned frames at the joint points, the same masses, centres of mass and full inertia
    tensors (so MuJoCo's M(q) is ours), hinge joints on the same axes with the joint stiffness
-   (spring reference = the pose) and damping of data.md, no gravity, no contacts, and three
+   (spring reference = the pose) and damping of docs/data.md, no gravity, no contacts, and three
    site actuators applying the force at the tool tip along base x, y, z.
 3. Runs MuJoCo natively (`mujoco.rollout`, no Python per step) for the same number of steps at the
    same step with the same piecewise-constant force, in chunks, and times it.

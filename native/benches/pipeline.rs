@@ -110,7 +110,7 @@ fn pipeline(c: &mut Criterion) {
         Ok(m) => m,
         Err(e) => panic!("model: {e}"),
     };
-    // Home: the data.md oracle posture (tool vertical, down), so the first point picks its branch.
+    // Home: the `docs/data.md` oracle posture (tool vertical, down), so the first point picks its branch.
     let home = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
     let settings = PathSettings { home, ..Default::default() };
     let points = raster();

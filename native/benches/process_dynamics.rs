@@ -1,4 +1,4 @@
-//! Process dynamics, published case 2 (data.md section 5: 10 mm end mill, a_p 10 mm, a_e 1.5 mm,
+//! Process dynamics, published case 2 (`docs/data.md` section 5: 10 mm end mill, a_p 10 mm, a_e 1.5 mm,
 //! climb, al7075-t6, 2500 mm/min, 15,915 rpm; 40 force step averages per tooth period) for 60 s
 //! of process at a fixed GP225 pose (`cargo bench -p robomach --bench process_dynamics`):
 //! - `rigid_locked_exact_60s`: rigid links, joint springs (6 DOF), exact state transition,

@@ -1,4 +1,4 @@
-//! Published case 2 (data.md section 5: 10 mm end mill, a_p 10 mm, a_e 1.5 mm, climb, al7075-t6,
+//! Published case 2 (`docs/data.md` section 5: 10 mm end mill, a_p 10 mm, a_e 1.5 mm, climb, al7075-t6,
 //! 2500 mm/min, 15,915 rpm) for 60 s on the GP225: the data for the MuJoCo comparison
 //! (`bench/mujoco/compare.py`) and timings of the dynamic paths.
 //!

@@ -1,4 +1,4 @@
-//! Cell frames (digital-model.md Eq. 1, 4, 5): robot base `b`, a two-axis rotary table `wb`,
+//! Cell frames (`docs/model.md` Eq. 1, 4, 5): robot base `b`, a two-axis rotary table `wb`,
 //! the workpiece `wp` placed on it, and the tool (TCP) on the flange.
 //!
 //! - Table: `T_b_wb = T_b_table * Rx(tilt) * Rz(rotation)`; `T_b_table` puts the table's
@@ -81,7 +81,7 @@ pub struct Cell {
 }
 
 impl Cell {
-    /// The demo and default cell of data.md: level table centred at (1900, 0, 650) mm in the robot
+    /// The demo and default cell of `docs/data.md`: level table centred at (1900, 0, 650) mm in the robot
     /// base, workpiece at the table origin, a 300 mm tool along the flange z axis, no tool spin.
     pub fn default_demo() -> Self {
         Cell {

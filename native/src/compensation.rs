@@ -1,4 +1,4 @@
-//! Deflection compensation (digital-model.md section 7): a mirrored toolpath whose commanded
+//! Deflection compensation (`docs/model.md` section 7): a mirrored toolpath whose commanded
 //! points `p_c` make the deflected tool land on the nominal path,
 //! `p_c + d(p_c) = p_nominal`, solved by the fixed-point iteration
 //! `p_c^{k+1} = p_nominal - d(p_c^k)` (d = period-mean quasi-static deviation in the part frame,

@@ -1,4 +1,4 @@
-//! # Craig-Bampton reduction of a flexible link to a superelement (digital-model.md section 3)
+//! # Craig-Bampton reduction of a flexible link to a superelement (`docs/model.md` section 3)
 //!
 //! Craig & Bampton, *AIAA J.* 6 (1968) 1313-1319; notation of Craig & Kurdila, *Fundamentals of
 //! Structural Dynamics* (2nd ed., 2006), section 18.3. The link's FE model is partitioned into
@@ -425,7 +425,7 @@ impl Superelement {
         Matrix6::from_fn(|i, j| m[(i, j)])
     }
 
-    /// Modal damping of the link (digital-model.md Eq. 8, `C = M Phi diag(2 zeta_k w_k) Phi' M`)
+    /// Modal damping of the link (`docs/model.md` Eq. 8, `C = M Phi diag(2 zeta_k w_k) Phi' M`)
     /// in reduced coordinates [N s/m, ...]. In reduced coordinates the fixed-interface modes are
     /// `Phi_r = [0; I]` (M_r-orthonormal, `Phi_r' M_r Phi_r = I`), so
     /// `C_r = M_r Phi_r D Phi_r' M_r = [[M_bm D M_mb, M_bm D], [D M_mb, D]]`, `D = diag(2 zeta_k w_k)`.

@@ -5,7 +5,7 @@ use crate::robot::Joints;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-/// Arm configuration of an inverse-kinematics solution (digital-model.md section 1).
+/// Arm configuration of an inverse-kinematics solution (`docs/model.md` section 1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 pub struct Configuration {
     /// Wrist centre behind the first axis (relative to the arm's forward direction).
@@ -165,7 +165,7 @@ pub struct DeviationSummary {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum ToleranceMetric {
     /// The period-mean deviation magnitude: what the arm does, since its modes lie far below
-    /// the tooth-passing frequency (digital-model.md section 4). The default.
+    /// the tooth-passing frequency (`docs/model.md` section 4). The default.
     #[default]
     PeriodMean,
     /// The largest deviation magnitude over the tooth period (quasi-static upper bound; what a

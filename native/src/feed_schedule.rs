@@ -1,4 +1,4 @@
-//! Feed-rate scheduling (digital-model.md section 6.3).
+//! Feed-rate scheduling (`docs/model.md` section 6.3).
 //!
 //! - [`published_pass`]: one pass of the published algorithm (Eq. 17): two-stage clustering of
 //!   the toolpath points (1-D k-means on the predicted deviation, then contiguous runs along the

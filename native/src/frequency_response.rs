@@ -215,7 +215,7 @@ mod tests {
                 assert!((h0[(i, j)].re - cq[(i, j)]).abs() <= 1e-9 * cq.amax() && h0[(i, j)].im == 0.0);
             }
         }
-        // data.md: 1/C_xx = 707.6, 1/C_yy = 156.4, 1/C_zz = 428.0 N/mm
+        // `docs/data.md`: 1/C_xx = 707.6, 1/C_yy = 156.4, 1/C_zz = 428.0 N/mm
         for (i, k) in [707.6, 156.4, 428.0].iter().enumerate() {
             assert!((1.0 / h0[(i, i)].re / 1e3 / k - 1.0).abs() < 4e-4);
         }

@@ -219,7 +219,7 @@ mod tests {
 
     #[test]
     fn agrees_with_the_time_simulation_after_transients_decay() {
-        // Tooth passing 530 Hz (above the modes, the digital-model.md section 4 regime) and
+        // Tooth passing 530 Hz (above the modes, the `docs/model.md` section 4 regime) and
         // 60 Hz (inside the modal range, large ripple): 40 cells per period.
         let mut model = chain4();
         model.damping *= 10.0;
@@ -267,11 +267,11 @@ mod tests {
 
     #[test]
     fn gp225_under_a_500_n_half_sine_at_530_hz_follows_the_mean_force() {
-        // digital-model.md section 4: a GP225-like model under a 500 N half-sine force train at
+        // `docs/model.md` section 4: a GP225-like model under a 500 N half-sine force train at
         // 530 Hz: the mean deflection is the static response to the mean force (2/pi of the
-        // static response to the peak), the ripple is under 1 um peak to peak. Here: the data.md
+        // static response to the peak), the ripple is under 1 um peak to peak. Here: the `docs/data.md`
         // oracle pose, 0.3 m tool, rigid links with the GP225 inertia estimates, springs of
-        // data.md, force along base y (the soft direction) and x. Measured: along x, static under
+        // `docs/data.md`, force along base y (the soft direction) and x. Measured: along x, static under
         // the peak 743.8 um, mean 473.5 um, ripple 0.82 um p-p (the document: 768 / 489 / < 1 um);
         // along y 3197 / 2036 um, ripple 0.73 um.
         use crate::multibody_assembly::{DriveModel, RigidLinkAssembly};

@@ -1,5 +1,5 @@
 //! Closed-form inverse kinematics of 6R arms with an ortho-parallel shoulder and a spherical
-//! wrist (digital-model.md section 1, Eq. 5): all up to 8 solutions, labelled with their
+//! wrist (`docs/model.md` section 1, Eq. 5): all up to 8 solutions, labelled with their
 //! configuration, and the singularity proximity of a pose.
 //!
 //! Method: product-of-exponentials form `T(theta) = e^{xi1 th1} ... e^{xi6 th6} M` and the

@@ -1,4 +1,4 @@
-//! Static tool deflection from joint compliance (digital-model.md Eq. 10, 11, 15).
+//! Static tool deflection from joint compliance (`docs/model.md` Eq. 10, 11, 15).
 //!
 //! The encoders sit before the compliant transmissions and the controller does not see the
 //! cutting force, so a wrench `W` at the tool bends the joints by `dtheta = K^-1 J^T W`
@@ -113,7 +113,7 @@ mod tests {
 
     #[test]
     fn data_md_oracle_compliance() {
-        // data.md section 2: 1/C_xx = 707.6, 1/C_yy = 156.4, 1/C_zz = 428.0 N/mm;
+        // `docs/data.md` section 2: 1/C_xx = 707.6, 1/C_yy = 156.4, 1/C_zz = 428.0 N/mm;
         // eigen-stiffnesses 156.4 / 395.3 / 819.7 N/mm (4 significant digits).
         let s = oracle();
         let inv = s.inverse_diagonal_compliance / 1e3; // N/mm

@@ -1,4 +1,4 @@
-//! Forward kinematics and the geometric Jacobian of a 6R chain (digital-model.md Eq. 2, 3).
+//! Forward kinematics and the geometric Jacobian of a 6R chain (`docs/model.md` Eq. 2, 3).
 //!
 //! [`Chain`] is the compiled, immutable form of a [`Robot`]'s kinematics used in hot loops:
 //! origins as rotation matrices, each joint axis classified (principal axes get a 12-multiply
@@ -242,7 +242,7 @@ mod tests {
 
     #[test]
     fn oracle_tool_tip() {
-        // data.md: tool tip 0.300 m beyond the flange along flange z at q = (0,30,0,0,-60,0) deg
+        // `docs/data.md`: tool tip 0.300 m beyond the flange along flange z at q = (0,30,0,0,-60,0) deg
         let chain = Chain::new(&Robot::gp225());
         let tool = Frame { r: Matrix3::identity(), p: Vector3::new(0.0, 0.0, 0.3) };
         let t = chain.tool_pose(&deg([0.0, 30.0, 0.0, 0.0, -60.0, 0.0]), &tool);

@@ -9,9 +9,9 @@
 //! - Flexible links: finite elements (`fe`), a sparse generalized eigen-solver (`sparse_eigen`)
 //!   and Craig-Bampton superelements (`craig_bampton`).
 //!
-//! Physics and algorithms follow `shared/reference/digital-model.md`; equation numbers in doc
-//! comments refer to it. SI units throughout (m, rad, N, s); file formats live in
-//! `robomach-postproc`.
+//! Physics and algorithms follow `docs/model.md` (the figures: `docs/data.md`); equation and
+//! section numbers in doc comments refer to those documents. SI units throughout (m, rad, N, s);
+//! file formats live in `robomach-postproc`.
 
 pub mod cell;
 pub mod compensation;

@@ -1,4 +1,4 @@
-//! The robot's linear dynamics at one configuration (digital-model.md section 2, Eq. 6):
+//! The robot's linear dynamics at one configuration (`docs/model.md` section 2, Eq. 6):
 //!
 //! `M u'' + C u' + K u = B f(t)`, tool-point deviation `d = D u`, with `B = D^T` (the cutting
 //! force acts where the deviation is measured, so the model is collocated and its receptance

@@ -1,5 +1,5 @@
 //! Milling forces: the Altintas linear edge-force mechanistic model with axial (helix) slices
-//! (digital-model.md section 5, Eq. 14; Altintas, *Manufacturing Automation*, 2nd ed., chapter 2).
+//! (`docs/model.md` section 5, Eq. 14; Altintas, *Manufacturing Automation*, 2nd ed., chapter 2).
 //!
 //! For tooth `j` at spindle angle `phi` and height `z` above the tool tip, the immersion angle is
 //! `phi_j(z) = phi + pitch_j - (2 tan(beta) / D) z` (helix lag). Inside the engagement window
@@ -34,14 +34,14 @@
 //! at the cell starts does not bias the mean at the window discontinuities. Point values at an
 //! exact angle come from [`instantaneous_force`].
 //!
-//! SI units inside: m, N, rad, s; the material table of data.md (N/mm^2, N/mm) is converted at
+//! SI units inside: m, N, rad, s; the material table of `docs/data.md` (N/mm^2, N/mm) is converted at
 //! construction.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{PI, TAU};
 
-/// Work-material cutting coefficients of the linear edge-force model (data.md section 3).
+/// Work-material cutting coefficients of the linear edge-force model (`docs/data.md` section 3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Material {
     /// Identifier, e.g. "al7075-t6".
@@ -62,7 +62,7 @@ pub struct Material {
     pub origin: String,
 }
 
-/// data.md section 3: id, K_tc K_rc K_ac [N/mm^2], K_te K_re K_ae [N/mm], origin.
+/// `docs/data.md` section 3: id, K_tc K_rc K_ac [N/mm^2], K_te K_re K_ae [N/mm], origin.
 const MATERIAL_TABLE: [(&str, [f64; 3], [f64; 3], &str); 4] = [
     (
         "al7075-t6",
@@ -75,11 +75,11 @@ const MATERIAL_TABLE: [(&str, [f64; 3], [f64; 3], &str); 4] = [
     ("ti6al4v", [1900.0, 650.0, 550.0], [30.0, 45.0, 2.0], "placeholder from typical literature ranges"),
 ];
 
-/// The preset identifiers, in the order of data.md section 3.
+/// The preset identifiers, in the order of `docs/data.md` section 3.
 const MATERIAL_IDS: [&str; 4] = ["al7075-t6", "al6082-t6", "aisi1045", "ti6al4v"];
 
 impl Material {
-    /// A preset of data.md section 3 by id (case-insensitive), converted to SI:
+    /// A preset of `docs/data.md` section 3 by id (case-insensitive), converted to SI:
     /// cutting coefficients N/mm^2 -> N/m^2 (x1e6), edge coefficients N/mm -> N/m (x1e3).
     pub fn preset(id: &str) -> Option<Material> {
         let id = id.trim().to_ascii_lowercase();
@@ -144,13 +144,13 @@ impl Tool {
         Tool { diameter, teeth, helix, pitch, name: name.to_string() }
     }
 
-    /// Sandvik CoroMill 390 R390-016A16-11L with two R390-11 T3 04E-NL inserts (data.md
+    /// Sandvik CoroMill 390 R390-016A16-11L with two R390-11 T3 04E-NL inserts (`docs/data.md`
     /// section 4): D = 16 mm, 2 teeth, straight inclined edge modelled as a 10 deg equivalent helix.
     pub fn r390_016() -> Tool {
         Tool::uniform("Sandvik CoroMill 390 R390-016A16-11L", 0.016, 2, 10f64.to_radians())
     }
 
-    /// Case-study end mill (data.md sections 4 and 5): D = 10 mm, 2 teeth (not published,
+    /// Case-study end mill (`docs/data.md` sections 4 and 5): D = 10 mm, 2 teeth (not published,
     /// default), helix 30 deg (default).
     pub fn end_mill_10mm() -> Tool {
         Tool::uniform("end mill D10 (case study)", 0.010, 2, 30f64.to_radians())
@@ -242,7 +242,7 @@ pub struct Engagement {
     pub mode: MillingMode,
 }
 
-/// Engagement window `(phi_st, phi_ex)` [rad] from the radial depth (digital-model.md section 5):
+/// Engagement window `(phi_st, phi_ex)` [rad] from the radial depth (`docs/model.md` section 5):
 /// up milling `(0, acos(1 - 2 a_e/D))`, down milling `(pi - acos(1 - 2 a_e/D), pi)`.
 /// `a_e >= D` gives slotting `(0, pi)` in both modes; `a_e <= 0` an empty window.
 pub fn engagement_window(diameter: f64, radial_depth: f64, mode: MillingMode) -> (f64, f64) {
@@ -302,7 +302,7 @@ impl CuttingConditions {
 }
 
 /// Where and when the edge generates the machined wall at one height: the surface location
-/// error is the wall-normal tool displacement at this sample (digital-model.md section 7).
+/// error is the wall-normal tool displacement at this sample (`docs/model.md` section 7).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SurfaceGeneration {
     /// Height above the tool tip [m] (an axial slice centre).
@@ -369,7 +369,7 @@ impl ForceHistory {
     }
 
     /// Per axis, the signed sample of largest magnitude [N] (the quasi-static peak of
-    /// digital-model.md section 4; an upper bound, see there).
+    /// `docs/model.md` section 4; an upper bound, see there).
     pub fn peak(&self) -> Vector3<f64> {
         let mut peak = Vector3::<f64>::zeros();
         for k in 0..self.len() {
@@ -969,7 +969,7 @@ mod tests {
     fn helpers_and_serde_shape() {
         assert!((tooth_passing_frequency(11000.0, 2) - 366.666_666_666_666_7).abs() < 1e-9);
         assert!((spindle_period(15915.494) - 60.0 / 15915.494).abs() < 1e-15);
-        // data.md case: 2500 mm/min at 15915.494 rpm, 2 teeth -> 0.0785 mm per tooth.
+        // `docs/data.md` case: 2500 mm/min at 15915.494 rpm, 2 teeth -> 0.0785 mm per tooth.
         let fz = feed_per_tooth(2.5 / 60.0, 15915.494, 2);
         assert!((fz - 2500.0 / (15915.494 * 2.0) * 1e-3).abs() < 1e-15);
         let h = force_history(&conditions(2, 10.0, 3e-3, MillingMode::Down), 8, 2);

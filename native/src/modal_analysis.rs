@@ -1,4 +1,4 @@
-//! Natural frequencies and mode shapes of a [`LinearizedModel`] (digital-model.md Eq. 7):
+//! Natural frequencies and mode shapes of a [`LinearizedModel`] (`docs/model.md` Eq. 7):
 //! `(K - w_i^2 M) p_i = 0`, a generalized symmetric eigenproblem reduced to a standard one by a
 //! Cholesky factor (Golub & Van Loan, *Matrix Computations*, 4th ed., section 8.7.2). For a grounded
 //! model (K positive definite) the factor is the one of K, `K = L L'`,
@@ -197,7 +197,7 @@ mod tests {
             let res = (&model.stiffness - &model.mass * w2) * p.column(i);
             assert!(res.amax() <= 1e-9 * model.stiffness.amax() * p.column(i).amax(), "mode {i}");
         }
-        // ascending, inside the 4-40 Hz band of a large robot's first modes (digital-model.md sec. 4)
+        // ascending, inside the 4-40 Hz band of a large robot's first modes (`docs/model.md` sec. 4)
         assert!(r.frequencies_hz.windows(2).all(|w| w[0] <= w[1]));
         assert!(r.frequencies_hz[0] > 4.0 && r.frequencies_hz[0] < 40.0, "{:?}", r.frequencies_hz);
         assert!((r.compliance_share.iter().sum::<f64>() - 1.0).abs() < 1e-9);

@@ -1,4 +1,4 @@
-//! Assembly of the robot's linear dynamics at a configuration (digital-model.md sections 2 and 4,
+//! Assembly of the robot's linear dynamics at a configuration (`docs/model.md` sections 2 and 4,
 //! Eq. 6, 10-13): links, joint transmissions as torsional spring-dampers, motor rotors behind the
 //! springs, the joint controller, the rigid spindle and tool. The result is a
 //! [`LinearizedModel`] `M u'' + C u' + K u = D^T f`, `d = D u` about the configuration `q`.
@@ -13,7 +13,7 @@
 //! spin, its gyroscopic coupling with the carrying link is neglected):
 //! `T = 1/2 (s' + m')' M(q) (s' + m') + 1/2 m' B m'`, `V = 1/2 s' K_s s' + V_control(m)`, so
 //! `M_u = [[M, M], [M, M + B]]`, `K_u = diag(K_s, K_c)`, `C_u = diag(C_s, C_c)`, `D = [J_v, J_v]`
-//! with `M(q)` from the CRBA, `B = diag(J_rotor N^2)`, `K_s = diag(k)`, `C_s = diag(c)` (data.md
+//! with `M(q)` from the CRBA, `B = diag(J_rotor N^2)`, `K_s = diag(k)`, `C_s = diag(c)` (`docs/data.md`
 //! section 2) and `J_v` the translational tool Jacobian.
 //!
 //! Drive models ([`DriveModel`]):
@@ -74,7 +74,7 @@ impl ComputedTorqueGains {
     /// 10-1000 times `k_i` on the GP225, so the servo adds little compliance) and by the unloaded
     /// tracking error of the closed loop. Tuning case (test
     /// `computed_torque_tracks_a_finishing_reference_to_micrometres`): a 10 mm radius finishing
-    /// circle at 2500 mm/min (0.66 Hz) at the data.md oracle pose, no load, rigid-model feedforward;
+    /// circle at 2500 mm/min (0.66 Hz) at the `docs/data.md` oracle pose, no load, rigid-model feedforward;
     /// the motor-side error seen at the tool is 0.24 um with 20 Hz (22 um with a 2 Hz loop; it
     /// falls as `1 / w_c^2`), and 1.4 um for a 2 Hz, 2 mm wiggle.
     pub fn micrometre_tracking() -> Self {
@@ -160,7 +160,7 @@ pub struct RigidLinkAssembly {
 }
 
 impl RigidLinkAssembly {
-    /// Joint springs and dampers from `robot` (data.md section 2 for the GP225 preset), link and
+    /// Joint springs and dampers from `robot` (`docs/data.md` section 2 for the GP225 preset), link and
     /// motor inertia from `inertia`, the tool centre point `tcp` in the flange frame.
     pub fn new(robot: &Robot, inertia: &RobotInertia, tcp: &Frame, drives: DriveModel) -> Result<Self, AssemblyError> {
         robot.validate().map_err(|e| AssemblyError(e.to_string()))?;
@@ -261,7 +261,7 @@ impl RigidLinkAssembly {
 pub enum LinkBody {
     /// A rigid body.
     Rigid,
-    /// A flexible link (digital-model.md section 3).
+    /// A flexible link (`docs/model.md` section 3).
     Flexible(Box<FlexibleLink>),
 }
 
@@ -703,7 +703,7 @@ mod tests {
 
     #[test]
     fn locked_static_limit_equals_quasi_static_joint_compliance() {
-        // data.md oracle pose: D K^-1 D^T = J_v K^-1 J_v^T (Eq. 10-11), and K^-1 D^T F through D
+        // `docs/data.md` oracle pose: D K^-1 D^T = J_v K^-1 J_v^T (Eq. 10-11), and K^-1 D^T F through D
         // equals the linear part of joint_compliance's deflection.
         let a = assembly(DriveModel::BrakesLocked);
         let q = oracle_q();
@@ -721,7 +721,7 @@ mod tests {
                 assert!((c[(i, j)] - cq[(i, j)]).abs() <= 1e-9 * cq.amax(), "({i},{j})");
             }
         }
-        // data.md: 1/C_yy = 156.4 N/mm
+        // `docs/data.md`: 1/C_yy = 156.4 N/mm
         assert!((1.0 / c[(1, 1)] / 1e3 / 156.4 - 1.0).abs() < 4e-4);
         let s = static_stiffness(&chain, &q, &tcp(), &robot.stiffness(), &crate::joint_compliance::EQ15_FORCE);
         let f = nalgebra::DVector::from_column_slice(crate::joint_compliance::EQ15_FORCE.as_slice());

@@ -1,4 +1,4 @@
-//! Workpiece placement (digital-model.md section 6.2).
+//! Workpiece placement (`docs/model.md` section 6.2).
 //!
 //! - [`orientation_rule`]: the published rule (Eq. 16): along the finishing toolpath take the
 //!   contour normals (outward from the machined wall, in the robot base with the part at zero

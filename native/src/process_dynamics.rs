@@ -635,7 +635,7 @@ mod tests {
         }
     }
 
-    /// Case 2 (data.md section 5): 10 mm end mill, a_p 10, a_e 1.5, climb, al7075, 15,915 rpm, 2500 mm/min.
+    /// Case 2 (`docs/data.md` section 5): 10 mm end mill, a_p 10, a_e 1.5, climb, al7075, 15,915 rpm, 2500 mm/min.
     fn case2() -> OperationForces {
         let c = CuttingConditions {
             tool: Tool::end_mill_10mm(),

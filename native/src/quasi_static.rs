@@ -13,7 +13,7 @@
 //!
 //! The per-period peak of a quasi-static model is an upper bound of the real peak: the arm's
 //! modes are far below the tooth-passing frequency, so it follows the mean force
-//! (digital-model.md section 4). Units: m, N, rad, s.
+//! (`docs/model.md` section 4). Units: m, N, rad, s.
 
 use crate::cell::Cell;
 use crate::deviation::{
@@ -533,7 +533,7 @@ mod tests {
         Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians())
     }
 
-    /// A cell whose part origin is the data.md oracle tool tip, with the tool frame's x axis
+    /// A cell whose part origin is the `docs/data.md` oracle tool tip, with the tool frame's x axis
     /// equal to the flange x axis of the oracle pose.
     fn oracle_cell() -> (Robot, Cell) {
         let robot = Robot::gp225();

@@ -12,7 +12,7 @@
 //! with respect to the controller joint values (joint signs included). SI units: kg, m, kg m^2,
 //! rad, N m.
 //!
-//! The link inertial data of the GP225 are ESTIMATES (the maker publishes none): the data.md
+//! The link inertial data of the GP225 are ESTIMATES (the maker publishes none): the `docs/data.md`
 //! masses on the box members of [`crate::fe::gp225_links`] (so the rigid and the flexible link
 //! models carry the same mass distribution), a 60 kg spindle + tool, and motor rotor inertias and
 //! gear ratios typical of this robot class.
@@ -195,11 +195,11 @@ impl RobotInertia {
         }
     }
 
-    /// GP225 ESTIMATES (data.md section 1 gives only masses; the maker publishes no inertias):
-    /// - links 1-6: the data.md masses (400, 230, 250, 80, 35, 5 kg) spread uniformly over the hollow
+    /// GP225 ESTIMATES (`docs/data.md` section 1 gives only masses; the maker publishes no inertias):
+    /// - links 1-6: the `docs/data.md` masses (400, 230, 250, 80, 35, 5 kg) spread uniformly over the hollow
     ///   box members of [`crate::fe::gp225_links::gp225_link_estimates`] (same geometry as the
     ///   flexible-link estimates, so rigid and flexible models carry the same mass distribution);
-    /// - spindle + tool: 60 kg (data.md), a solid cylinder of radius 0.09 m and length 0.40 m on the
+    /// - spindle + tool: 60 kg (`docs/data.md`), a solid cylinder of radius 0.09 m and length 0.40 m on the
     ///   flange axis starting at the flange (engineering estimate for a 15-20 kW milling spindle);
     /// - motors: rotor inertias [1.0e-2, 1.0e-2, 5.0e-3, 1.5e-3, 1.5e-3, 7.0e-4] kg m^2 (typical of
     ///   AC servo motors of 1-6 kW), reducer ratios [150, 150, 150, 100, 100, 80] (typical of RV
@@ -219,7 +219,7 @@ impl RobotInertia {
             payload,
             [1.0e-2, 1.0e-2, 5.0e-3, 1.5e-3, 1.5e-3, 7.0e-4],
             [150.0, 150.0, 150.0, 100.0, 100.0, 80.0],
-            "GP225 inertial data: ESTIMATES (data.md masses on box-member links, 60 kg spindle + tool cylinder, typical rotor inertias and gear ratios)",
+            "GP225 inertial data: ESTIMATES (docs/data.md masses on box-member links, 60 kg spindle + tool cylinder, typical rotor inertias and gear ratios)",
         )
     }
 }

@@ -5,12 +5,12 @@
 //! from the previous joint frame (or the robot base for joint 1) to the joint frame at zero
 //! angle, then a rotation by `theta_i` about the unit `axis` expressed in that frame. The last
 //! frame is followed by the fixed `flange` transform (to ROS `tool0` / DH frame 6).
-//! A standard DH table (digital-model.md Eq. 3, `T = Rz(theta) Tz(d) Tx(a) Rx(alpha)`) maps onto
+//! A standard DH table (`docs/model.md` Eq. 3, `T = Rz(theta) Tz(d) Tx(a) Rx(alpha)`) maps onto
 //! this form exactly: the joint axis is z and each row's fixed part `Tz(d) Tx(a) Rx(alpha)`
 //! becomes the origin of the next joint (or the flange transform for row 6).
 //!
 //! Controller joint values `q` map to chain angles by `theta_i = sign_i * q_i + offset_i`
-//! (digital-model.md section 1). All angles are radians, lengths metres, stiffness N m/rad.
+//! (`docs/model.md` section 1). All angles are radians, lengths metres, stiffness N m/rad.
 
 use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
@@ -194,7 +194,7 @@ impl Robot {
         self.joints.iter().zip(q.iter()).all(|(j, &v)| v >= j.limits[0] + margin && v <= j.limits[1] - margin)
     }
 
-    /// The GP225's standard DH table with controller signs and offsets (data.md section 1).
+    /// The GP225's standard DH table with controller signs and offsets (`docs/data.md` section 1).
     pub fn gp225_dh_table() -> [DhRow; NJ] {
         use std::f64::consts::FRAC_PI_2;
         let row = |a: f64, alpha: f64, d: f64, sign: f64, offset: f64| DhRow { a, alpha, d, sign, offset };
@@ -208,9 +208,9 @@ impl Robot {
         ]
     }
 
-    /// The Yaskawa Motoman GP225 preset (data.md section 1 and 2): DH table with controller
+    /// The Yaskawa Motoman GP225 preset (`docs/data.md` section 1 and 2): DH table with controller
     /// signs and offsets, limits, speeds, and the joint stiffness/damping of the published
-    /// Digital-Model (x10^3 scale, see data.md).
+    /// Digital-Model (x10^3 scale, see `docs/data.md`).
     pub fn gp225() -> Self {
         let rows = Self::gp225_dh_table();
         let names = ["S", "L", "U", "R", "B", "T"];

@@ -1,4 +1,4 @@
-//! # Sparse symmetric generalized eigen-solver `K phi = w^2 M phi` (digital-model.md Eq. 7)
+//! # Sparse symmetric generalized eigen-solver `K phi = w^2 M phi` (`docs/model.md` Eq. 7)
 //!
 //! Shift-invert block Lanczos with full reorthogonalization in the M inner product (Ericsson &
 //! Ruhe, *Math. Comp.* 35 (1980) 1251-1268; Grimes, Lewis & Simon, *SIAM J. Matrix Anal. Appl.* 15

@@ -1,4 +1,4 @@
-//! Stiffness maps (digital-model.md section 6.1, Eq. 15): static analyses on a grid of tool
+//! Stiffness maps (`docs/model.md` section 6.1, Eq. 15): static analyses on a grid of tool
 //! positions in a box above the rotary table, tool axis along robot z (tool pointing down), load
 //! `F = (-100, -100, +100) N` in the robot base; per point `K_x = |F_x / dX|` etc. in N/m with
 //! the exact deformed pose `FK(q + dtheta)`.
@@ -325,7 +325,7 @@ mod tests {
         assert_eq!(m[0].status, MapStatus::Ok);
         assert!((m[0].q - q0).norm() < 1e-9, "{:?}", m[0].q);
         let k = m[0].stiffness / 1e3;
-        // data.md: K_x = 1054, K_y = 156.4, K_z = 534 N/mm
+        // `docs/data.md`: K_x = 1054, K_y = 156.4, K_z = 534 N/mm
         assert!((k.x - 1054.0).abs() < 1.0 && (k.y - 156.4).abs() < 0.1 && (k.z - 534.0).abs() < 0.6, "{k:?}");
         let s = static_stiffness(&chain, &q0, &Frame::from(&tcp_along_flange_z(0.3)), &robot.stiffness(), &EQ15_FORCE);
         assert!((m[0].stiffness - s.axis_stiffness).norm() < 1e-6 * s.axis_stiffness.norm());

@@ -3,7 +3,7 @@
 //! (and whatever unit each generalized coordinate carries).
 //!
 //! **Force.** Both schemes take, for each step `[t_n, t_n + h]`, the *step average* of the tool
-//! force `f_n = (1/h) int f dt` (digital-model.md, issue 6 numerical notes: sampling the force at
+//! force `f_n = (1/h) int f dt` (`docs/model.md` section 2, numerical notes; issue 6: sampling the force at
 //! step starts biases the mean). The milling force histories of `milling_forces` are exact cell
 //! averages, so a history of `N` samples per tooth period drives `N` steps per period exactly.
 //!

@@ -71,7 +71,7 @@ fn rigid_link_gp225_matches_pinocchio() {
     let inertia = RobotInertia::gp225(&robot);
     let deg = |v: [f64; 6]| Joints::from_fn(|i, _| v[i].to_radians());
     let poses = [
-        deg([0.0, 30.0, 0.0, 0.0, -60.0, 0.0]), // data.md oracle pose
+        deg([0.0, 30.0, 0.0, 0.0, -60.0, 0.0]), // `docs/data.md` oracle pose
         deg([23.0, -41.0, 57.0, 130.0, -77.0, 211.0]),
         deg([-150.0, 70.0, -80.0, -300.0, 110.0, -20.0]),
     ];

@@ -1,10 +1,10 @@
 //! Parametric ESTIMATES of the Yaskawa GP225 link structures (the real geometry is not published).
 //!
 //! Every link is idealised as a straight prismatic box member between its two joint interfaces,
-//! placed in the zero pose of the robot base frame (data.md section 1: J2 at (0.325, 0, 0.650) m,
+//! placed in the zero pose of the robot base frame (`docs/data.md` section 1: J2 at (0.325, 0, 0.650) m,
 //! J3 at (0.325, 0, 1.800) m, wrist centre at (1.550, 0, 2.100) m, flange at (1.800, 0, 2.100) m).
 //! The outer box dimensions are engineering guesses; the wall thickness is solved so that
-//! `rho A L` equals the data.md link mass estimate (link1 400 kg, link2 230, link3 250, link4 80,
+//! `rho A L` equals the `docs/data.md` link mass estimate (link1 400 kg, link2 230, link3 250, link4 80,
 //! link5 35, link6 5), i.e. the structure carries all the link's mass (motors and gears smeared into
 //! the walls), which errs on the soft/heavy side. Materials: cast iron for the cast housings, steel
 //! for the forearm and flange. All figures are estimates: keep them configurable and label outputs
@@ -30,7 +30,7 @@ pub struct LinkEstimate {
     pub end_joint: String,
     /// Position of the distal interface [m].
     pub end: [f64; 3],
-    /// Target mass [kg] (data.md estimate).
+    /// Target mass [kg] (`docs/data.md` estimate).
     pub mass: f64,
     /// Material.
     pub material: Material,

@@ -1,4 +1,4 @@
-//! # Linear finite elements for flexible robot links (digital-model.md section 3)
+//! # Linear finite elements for flexible robot links (`docs/model.md` section 3)
 //!
 //! Small-strain, linear-elastic, isotropic finite elements, SI units throughout (m, kg, N, Pa, s):
 //! - [`beam`]: 3-D two-node Timoshenko beam (12 DOF, shear-deformable, consistent mass with rotary
