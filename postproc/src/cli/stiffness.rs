@@ -56,6 +56,6 @@ pub fn run(job: Option<&Path>, q_deg: &str, force_n: &str) -> Result<String, Str
         }
         None => t.push_str("Cartesian stiffness: singular pose (the Jacobian is not invertible)\n"),
     }
-    t.push_str("(joint stiffness: published Digital-Model values, x10^3 scale; an estimate, see data.md)\n");
+    t.push_str("(joint stiffness: published Digital-Model values, x10^3 scale; an estimate, see docs/data.md)\n");
     Ok(t)
 }

@@ -1,7 +1,7 @@
 //! The embedded demo: the GP225 cell, the R390 tool in Al 7075-T6 and a generated finishing
 //! toolpath of a circle-diamond-square test part (NAS 979 family).
 //!
-//! No dimensioned drawing of the standard part is at hand (data.md section 6): the part is
+//! No dimensioned drawing of the standard part is at hand (docs/data.md section 6): the part is
 //! parametric and its defaults (square 50 mm, diamond 45 mm, circle 40 mm, datum bore 25 mm,
 //! 10 mm per level) are NOT to the standard; every output says so.
 
@@ -32,7 +32,7 @@ impl Default for TestPart {
 pub const NOT_TO_STANDARD: &str =
     "Demo part: parametric circle-diamond-square (NAS 979 family); dimensions are NOT to the standard.";
 
-/// Cutting data of the demo (data.md validation experiments: f_z 0.09 mm at 11000 rpm, 2 teeth).
+/// Cutting data of the demo (docs/data.md validation experiments: f_z 0.09 mm at 11000 rpm, 2 teeth).
 pub const DEMO_RPM: f64 = 11000.0;
 /// Feed [mm/min] = f_z * N * n = 0.09 * 2 * 11000.
 pub const DEMO_FEED_MM_MIN: f64 = 1980.0;

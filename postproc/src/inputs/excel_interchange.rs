@@ -1,4 +1,4 @@
-//! The published workflow's Excel interchange workbook (shared/reference/nc-formats.md,
+//! The published workflow's Excel interchange workbook (docs/nc-formats.md,
 //! "Excel interchange"): one workbook per process, sheet `process`, one row per time sample with
 //! the time, the six joint angles and the three orthogonal cutting forces.
 //!

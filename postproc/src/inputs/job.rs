@@ -187,7 +187,7 @@ pub enum MaterialSpec {
     Custom(CustomMaterial),
 }
 
-/// Custom linear edge-force coefficients (N/mm^2 and N/mm, as in data.md).
+/// Custom linear edge-force coefficients (N/mm^2 and N/mm, as in docs/data.md).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CustomMaterial {
@@ -551,7 +551,7 @@ impl Job {
         if let Some(k) = raw.robot.stiffness {
             robot = robot.with_stiffness(&k).map_err(|e| format!("robot.stiffness: {e}"))?;
         } else if robot.name.contains("GP225") {
-            notes.push("Joint stiffness: published Digital-Model values for a similar robot (x10^3 scale, data.md); an estimate, override with robot.stiffness.".into());
+            notes.push("Joint stiffness: published Digital-Model values for a similar robot (x10^3 scale, docs/data.md); an estimate, override with robot.stiffness.".into());
         }
         if let Some(c) = raw.robot.damping {
             for (j, v) in robot.joints.iter_mut().zip(c) {

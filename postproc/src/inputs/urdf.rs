@@ -825,7 +825,7 @@ mod tests {
         }
         let names: Vec<&str> = urdf.joints.iter().map(|j| j.name.as_str()).collect();
         assert_eq!(names, ["joint_1_s", "joint_2_l", "joint_3_u", "joint_4_r", "joint_5_b", "joint_6_t"]);
-        // data.md zero pose: flange (1.800, 0, 2.100), tool0 z along +x (flange normal)
+        // docs/data.md zero pose: flange (1.800, 0, 2.100), tool0 z along +x (flange normal)
         let f = Chain::new(&urdf).flange_pose(&Joints::zeros());
         assert!((f.p - Vector3::new(1.8, 0.0, 2.1)).norm() < 1e-12);
         assert!((f.r.column(2) - Vector3::x()).norm() < 1e-12);

@@ -243,8 +243,10 @@ pub fn build_dynamic_model(
             ))
         }
     };
-    description
-        .push(format!("({}; joint stiffness/damping: published Digital-Model values, x10^3 scale, see data.md)", inertia.note));
+    description.push(format!(
+        "({}; joint stiffness/damping: published Digital-Model values, x10^3 scale, see docs/data.md)",
+        inertia.note
+    ));
     Ok((model, description))
 }
 

@@ -223,7 +223,7 @@ mod tests {
     use robomach::feed_schedule::published_pass;
     use std::path::Path;
 
-    /// The published case 2 (data.md section 5): 10 mm end mill, climb, 15915 rpm, 2500 mm/min,
+    /// The published case 2 (docs/data.md section 5): 10 mm end mill, climb, 15915 rpm, 2500 mm/min,
     /// a_p 10, a_e 1.5; feed scheduling with the upper tolerance 1.5 mm and the lower limit
     /// 0.75 mm on the quasi-static peak deviation, as the published quasi-static model checks.
     fn case2_job(dir: &Path, table: &str) -> Job {
@@ -238,12 +238,12 @@ mod tests {
         Job::from_toml(&toml, &dir.join("case2.toml"), dir, &no_urdf).unwrap()
     }
 
-    /// Case 2 (data.md section 5) at table (1700, 0, 700), tolerance 1.5 mm on the period-peak
-    /// deviation, lower limit 0.75 mm: the published behaviour (digital-model.md 6.3: violations
+    /// Case 2 (docs/data.md section 5) at table (1700, 0, 700), tolerance 1.5 mm on the period-peak
+    /// deviation, lower limit 0.75 mm: the published behaviour (docs/model.md 6.3: violations
     /// fall by about half or more, process time grows, the feed alone cannot remove them all).
     /// - One Eq. 17 pass removes few (211 -> 204): Eq. 17 scales the feed by `F_des / F_app` as if
     ///   the force were proportional to it, but the edge forces (K_te a_p = 277 N per tooth with
-    ///   data.md's Al 7075 coefficients) do not scale, so the new force stays above `F_des`.
+    ///   docs/data.md's Al 7075 coefficients) do not scale, so the new force stays above `F_des`.
     /// - The published loop (8 passes on re-predicted deviations) leaves 54 (-74 %) at +21 %
     ///   time; each pass removes a share of the remaining excess, and a cluster's largest
     ///   deviation approaches the tolerance from above, so some always remain.
