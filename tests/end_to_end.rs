@@ -576,3 +576,61 @@ fn frf_writes_magnitude_and_phase_per_component() {
     assert!(sheet.height() > 201);
     assert!(matches!(sheet.get_value((sheet.height() as u32 - 1, 0)), Some(Data::Float(v)) if (*v - 100.0).abs() < 1e-9));
 }
+
+/// `robomach cam` as a CAM post-processor calls it: the programs it wrote, a settings file
+/// beside them. Results appear in `<stem>-robomach/`, the originals stay byte for byte unless
+/// `--in-place` (then the optimized program replaces each, with a `.bak` of the original), and
+/// a failure is one line on stderr with a non-zero exit.
+#[test]
+fn cam_adapter_writes_results_beside_the_programs_and_keeps_the_originals() {
+    let dir = scratch("cam");
+    for (from, to) in [("inform/FINISH.JBI", "FINISH.JBI"), ("gcode/bracket-finish.nc", "bracket-finish.nc")] {
+        std::fs::copy(root().join("samples").join(from), dir.join(to)).unwrap();
+    }
+    std::fs::write(
+        dir.join("robomach.toml"),
+        "title = \"cell 3\"\ntolerance_mm = 0.15\n[tool]\npreset = \"r390-016\"\nlength_mm = 300\n[table]\nposition_mm = [1900, 0, 650]\n\
+         [path]\nsample_spacing_mm = 4\n[optimize]\ncoarse_steps = [2, 2, 2, 1]\ncompensate = false\n\
+         [[operation]]\naxial_depth_mm = 5\nradial_depth_mm = 0.5\nmode = \"climb\"\nspindle_rpm = 11000\n",
+    )
+    .unwrap();
+    let originals: Vec<Vec<u8>> =
+        ["FINISH.JBI", "bracket-finish.nc"].iter().map(|f| std::fs::read(dir.join(f)).unwrap()).collect();
+    let files = [dir.join("FINISH.JBI"), dir.join("bracket-finish.nc")];
+    let o = robomach(&["cam", files[0].to_str().unwrap(), files[1].to_str().unwrap()]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    assert!(stdout.contains("settings from") && stdout.contains("robomach.toml"), "{stdout}");
+    assert!(stdout.contains("points above the 0.150 mm tolerance"), "{stdout}");
+    for (f, stem) in [("FINISH.JBI", "FINISH"), ("bracket-finish.nc", "bracket-finish")] {
+        let results = dir.join(format!("{stem}-robomach"));
+        for name in [format!("{stem}-deviation.xlsx"), format!("{stem}-report.html"), format!("{stem}-setup.toml")] {
+            assert!(results.join(&name).is_file(), "{name} in {}", results.display());
+        }
+        let scheduled = results.join(format!("{stem}-scheduled")).join(f);
+        assert!(scheduled.is_file(), "the optimized program in its own dialect: {}", scheduled.display());
+    }
+    let now: Vec<Vec<u8>> = ["FINISH.JBI", "bracket-finish.nc"].iter().map(|f| std::fs::read(dir.join(f)).unwrap()).collect();
+    assert_eq!(now, originals, "the originals are untouched");
+    // In place: the optimized program replaces the original, which is kept as .bak.
+    let o = robomach(&["cam", files[0].to_str().unwrap(), "--in-place"]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert_eq!(std::fs::read(dir.join("FINISH.JBI.bak")).unwrap(), originals[0]);
+    assert_eq!(
+        std::fs::read(dir.join("FINISH.JBI")).unwrap(),
+        std::fs::read(dir.join("FINISH-robomach/FINISH-scheduled/FINISH.JBI")).unwrap()
+    );
+    // Failures: one readable line, exit 1.
+    std::fs::write(dir.join("notes.txt"), "hello").unwrap();
+    let o = robomach(&["cam", dir.join("notes.txt").to_str().unwrap()]);
+    let (_, stderr) = text(&o);
+    assert!(!o.status.success());
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("notes.txt") && stderr.contains("not a program"), "{stderr}");
+    std::fs::write(dir.join("robomach.toml"), "tolerance_mm = -1\n[[operation]]\naxial_depth_mm = 5\n").unwrap();
+    let o = robomach(&["cam", files[1].to_str().unwrap()]);
+    let (_, stderr) = text(&o);
+    assert!(!o.status.success());
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("robomach.toml"), "names the settings file: {stderr}");
+}

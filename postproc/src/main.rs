@@ -158,6 +158,20 @@ enum Command {
     },
     /// List the built-in work materials.
     Materials,
+    /// The CAM adapter: predict and optimize the programs a CAM post-processor just wrote;
+    /// results beside each in `<stem>-robomach/`, a short summary, exit 1 with one line on failure.
+    Cam {
+        /// The program files (any dialect; called files are read beside them).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Settings (job-file keys without `program`; default: robomach.toml beside the program
+        /// or one folder up, else the documented defaults).
+        #[arg(long)]
+        settings: Option<PathBuf>,
+        /// Replace each original by its optimized program, keeping `<file>.bak`.
+        #[arg(long)]
+        in_place: bool,
+    },
 }
 
 /// The arguments of `robomach rewrite`.
@@ -278,6 +292,9 @@ fn main() -> ExitCode {
             cli::export_excel::run(&program, &job, out.as_deref(), operation)
         }
         Command::Materials => cli::materials::run(),
+        Command::Cam { files, settings, in_place } => {
+            cli::cam::run(&cli::cam::CamRequest { files, settings, in_place, progress: !args.quiet })
+        }
     };
     match result {
         Ok(text) => {

@@ -3,6 +3,7 @@
 //! [`outputs`](crate::outputs) and return the text to print. Tests and the CAM adapters call
 //! exactly what the CLI runs.
 
+pub mod cam;
 pub mod demo;
 pub mod dynamic_model_options;
 pub mod export_excel;

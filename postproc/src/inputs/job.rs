@@ -313,8 +313,9 @@ pub struct SingularitySpec {
 pub struct OperationSpec {
     /// Name shown in outputs.
     pub name: Option<String>,
-    /// G-code program or Excel interchange (.xlsx), relative to the job file.
-    pub program: PathBuf,
+    /// The program (any dialect) or Excel interchange (.xlsx), relative to the job file.
+    /// Required in job files; a CAM settings file may leave it out ([`Job::for_program`]).
+    pub program: Option<PathBuf>,
     /// Axial depth of cut a_p [mm].
     pub axial_depth_mm: Option<f64>,
     /// Radial depth of cut a_e [mm].
@@ -495,6 +496,31 @@ impl Job {
 
     /// Parse and validate job text; relative paths resolve against `base_dir`.
     pub fn from_toml(text: &str, file: &Path, base_dir: &Path, urdf: UrdfLoader<'_>) -> Result<Job, JobError> {
+        Job::parse(text, file, base_dir, urdf, None)
+    }
+
+    /// The job of one program written by a CAM system, from a settings file (`text`, read from
+    /// `file`: the keys of a job file, `[[operation]]` without `program`): the program is
+    /// `program`, cut with the conditions of the settings' operation number `operation`
+    /// (0-based; the last one if there are fewer; an error if there is none).
+    pub fn for_program(
+        text: &str,
+        file: &Path,
+        base_dir: &Path,
+        urdf: UrdfLoader<'_>,
+        program: &Path,
+        operation: usize,
+    ) -> Result<Job, JobError> {
+        Job::parse(text, file, base_dir, urdf, Some((program, operation)))
+    }
+
+    fn parse(
+        text: &str,
+        file: &Path,
+        base_dir: &Path,
+        urdf: UrdfLoader<'_>,
+        program: Option<(&Path, usize)>,
+    ) -> Result<Job, JobError> {
         let err = |message: String| JobError { file: file.to_path_buf(), position: None, message };
         let raw: JobFile = toml::from_str(text).map_err(|e| {
             let msg = e.message().to_string();
@@ -510,6 +536,16 @@ impl Job {
                 None => err(msg),
             }
         })?;
+        let mut raw = raw;
+        if let Some((path, k)) = program {
+            let Some(op) = raw.operation.get(k.min(raw.operation.len().saturating_sub(1))).cloned() else {
+                return Err(err(
+                    "operation: expected at least one [[operation]] with the cutting conditions (axial_depth_mm, radial_depth_mm, spindle_rpm)"
+                        .into(),
+                ));
+            };
+            raw.operation = vec![OperationSpec { program: Some(path.to_path_buf()), ..op }];
+        }
         let dynamics = crate::inputs::dynamics::dynamics_settings_in(&raw.dynamics, text, base_dir)
             .map_err(|(message, position)| JobError { file: file.to_path_buf(), position, message })?;
         Job::from_file(raw, file, base_dir, urdf, dynamics).map_err(err)
@@ -739,7 +775,9 @@ impl Job {
             }
             operations.push(Operation {
                 name: o.name.clone().unwrap_or_else(|| format!("operation {}", i + 1)),
-                program: base_dir.join(&o.program),
+                program: base_dir.join(o.program.as_ref().ok_or_else(|| {
+                    format!("{}: missing (expected the program file, relative to the job file)", key("program"))
+                })?),
                 engagement,
                 spindle_rpm: need("spindle_rpm", o.spindle_rpm, "rev/min")?,
                 feed_override,

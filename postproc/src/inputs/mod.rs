@@ -5,6 +5,7 @@
 //! job names (the operations' programs and workbooks, the user's link meshes), after which the
 //! [`pipeline`](crate::pipeline) needs no file.
 
+pub mod cam_settings;
 pub mod demo;
 pub mod dynamics;
 pub mod excel_interchange;

@@ -51,7 +51,7 @@ pub fn build_toolpath(job: &Job, inputs: &JobInputs) -> Result<JobToolpath, RunE
         t.warnings.extend(program.warnings.iter().map(|w| w.to_string()));
         let chain = robomach::kinematics::Chain::new(&job.robot);
         let ctx = ToolpathContext { chain: &chain, tcp: job.cell.tcp_frame(), part_in_base: job.cell.part_in_base() };
-        let mut vertices = motions_to_toolpath(&program, &ctx, job.chord_tolerance).map_err(|e| RunError(e.to_string()))?;
+        let mut vertices = motions_to_toolpath(program, &ctx, job.chord_tolerance).map_err(|e| RunError(e.to_string()))?;
         if let Some(f) = op.feed_override {
             for v in vertices.iter_mut().filter(|v| v.kind == MotionKind::Feed) {
                 v.feed = f;
