@@ -1,7 +1,11 @@
+use super::lex::count_lines;
+use super::read::values_of;
 use super::*;
 use crate::nc::motion_toolpath::{ToolpathContext, motions_to_toolpath};
-use nalgebra::Matrix3;
+use crate::nc::{FeedSegment, InformSpeedUnit, SourceSpan};
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
+use std::fmt::Write as _;
 
 const POCKET: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../samples/inform/POCKET.JBI"));
 const FACE: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../samples/inform/FACE.JBI"));
