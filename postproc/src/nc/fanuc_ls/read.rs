@@ -1,100 +1,100 @@
-//! Fanuc TP ASCII programs (`.LS`): lossless reader and format-preserving writer.
-//!
-//! # Layout read
-//! `/PROG name [type]`, `/ATTR` (header fields; `LINE_COUNT = n;` is kept up to date by the
-//! writer), optional `/APPL`, `/MN` with the statements, `/POS` with the positions, `/END`.
-//! A statement starts with `n:` (or a bare `:`) and ends with `;` at the end of a physical line;
-//! a circular move continues on the next physical line (`C P[2]` / `    :  P[3] 25mm/sec CNT100 ;`).
-//!
-//! # Statements
-//! - Motions `J`, `L`, `C` with targets `P[n]` / `P[n:label]` (the values come from `/POS`),
-//!   speeds `n%` (J only), `mm/sec`, `cm/min`, `inch/min`, `deg/sec`, `sec`, `msec`, `max_speed`,
-//!   termination (`FINE`, `CNTn`, `CDn`, ...) and motion options kept verbatim.
-//! - `UFRAME_NUM=n`, `UTOOL_NUM=n`: modal (and global to the controller, so they carry into and
-//!   out of called programs). Motions take `FrameId::Number(n)` (`n = 0`, the world frame, is
-//!   `FrameId::Base`) and `tool = Some(Number(n))`. Before any `UFRAME_NUM`/`UTOOL_NUM` a motion
-//!   takes the `UF`/`UT` of its position. A position whose `UF` differs from the `UFRAME_NUM` in
-//!   force gives a warning (its values are taken in the frame in force, as the controller does).
-//! - `UFRAME[n]=PR[k]`: a frame definition (`NcProgram::frames`) when all six elements of `PR[k]`
-//!   are set by constants earlier in the same file (`PR[k,i]=value`, after an optional
-//!   `PR[k]=LPOS-LPOS`); otherwise kept verbatim with a warning (the values are the controller's).
-//! - `CALL NAME`: when `NAME` is the `/PROG` of one of the files, its motions are inlined in call
-//!   order (the programs that no other file calls are the main programs, run in file order);
-//!   other calls give a warning. `END` ends the program (or returns from a called one).
-//! - Everything else (comments `!...`, disabled lines `//...`, I/O, `WAIT`, registers, ...) is
-//!   kept verbatim without effect; `JMP`/`IF`/`SELECT`/`FOR` give a warning: motions are taken
-//!   in the order written.
-//!
-//! # Targets and conventions
-//! - Cartesian positions `X, Y, Z` [mm] and `W, P, R` [deg], rotations about the fixed X, Y and Z
-//!   axes of the user frame, applied in that order: `R = Rz(r) * Ry(p) * Rx(w)` (Fanuc
-//!   operator manual, "XYZWPR" position data), i.e. `UnitQuaternion::from_euler_angles(w, p, r)`.
-//! - `CONFIG : 'N U T, 0, 0, 0'` is kept verbatim in [`ArmConfiguration::raw`] and decoded by the
-//!   letters' documented meaning: `F`/`N` wrist flip / no flip -> `flip`, `U`/`D` elbow up / down
-//!   -> `elbow_down`, `T`/`B` arm toward (front) / back -> `back`. The turn numbers stay in `raw`.
-//!   Fanuc's no-flip is the natural tool-down pose of a milling robot, as robomach's `noflip`.
-//! - Joint positions `J1..J6` [deg] become controller joint values [rad] as written (Fanuc's J2/J3
-//!   coupling is the robot model's business). Extended axes (`E1..`, groups `GP2..`) are ignored
-//!   with a warning.
-//! - Speeds in SI: `mm/sec` x 1e-3, `cm/min` / 6000, `inch/min` x 0.0254 / 60 -> `Feed::Tcp`; `%` ->
-//!   `Feed::JointFraction`; `sec`/`msec` -> `Feed::Duration`; `deg/sec` -> `Feed::Duration` of the
-//!   rotation angle from the previous Cartesian target at that speed (a warning when the
-//!   orientation does not change; an error when the start is not a Cartesian target);
-//!   `max_speed` -> `Feed::Maximum`; register speeds (`R[n]`, named speeds) of a J motion ->
-//!   `JointFraction(1)` with a warning, of an L/C motion an error.
-//! - Position register targets `PR[n]` and indirect `P[R[n]]`: their values are not in the
-//!   program, the motion is left out of the model with a warning.
-//! - Not supported (errors): `A` (circular arc) motions, motion options that move the target by
-//!   values not in the program (`INC`, `Offset`, `Tool_Offset`, `VOFFSET`).
-//!
-//! # Writer
-//! - Feed edits replace the speed value in the line's unit: `mm/sec`, `cm/min`, `inch/min` are
-//!   written with the decimals the file uses for that unit (integers unless the file itself writes
-//!   decimals, e.g. `12.5mm/sec`), rounded to nearest and at least one unit of the last digit.
-//!   Integers are what the teach pendant writes and every controller reads, so they are the safe
-//!   default (a 1 mm/s resolution); a file that already writes decimals shows that its controller
-//!   reads them. Lines in `deg/sec`, `sec`, `msec` or `max_speed` get a TCP speed `v mm/sec` (the
-//!   whole speed is replaced). J motions cannot take a TCP feed (error).
-//! - Splits insert `L` (or `C`) lines before the motion with new `P[]` numbers above the largest
-//!   in the file, appended at the end of `/POS` (each a copy of the end point's entry with new
-//!   values, same `UF`/`UT`/`CONFIG`); the motion's own line stays last with the last feed.
-//!   Intermediate lines end with `CNT100` (the points are on the path) and keep only the options
-//!   `ACC`, `Wjnt`, `RTCP`, `COORD`, `PTH`. Statements after an insertion are renumbered and
-//!   `LINE_COUNT` is updated; existing `P[]` numbers are never changed. Circular splits are exact:
-//!   each sub-arc gets a via at its middle; the original via entry takes the last sub-arc's via
-//!   when no other statement uses it.
-//! - Corrected motions (compensation, `FeedEdit::Corrected`): a new `P[]` (like a split's) at
-//!   every corrected segment end; `L` lines to all but the last are inserted before the motion,
-//!   whose own line goes to the last one with the last feed (its own termination kept). A `C`
-//!   statement becomes one `L` line (the corrected points are not on a circle). J motions, joint
-//!   positions and `PR[]` targets are errors.
-//! - Placement: a user frame `n` is written as `PR[k]=LPOS-LPOS`, `PR[k,1..6]=x,y,z,w,p,r` and
-//!   `UFRAME[n]=PR[k]` inserted before the first statement that uses frame `n`, with `k` from
-//!   [`NcOptions::fanuc_frame_register`] (required: position registers are global); a frame the
-//!   program already defines that way is edited in place. This keeps the program
-//!   self-contained: no operator step can be forgotten, and re-reading it gives the new frame.
-//!   Targets in the world frame (`UFRAME_NUM=0`) are transformed by `new * old^-1`; joint targets
-//!   there are an error. Joint targets of user-frame programs are not moved (joint moves do not
-//!   follow frames on the controller either).
-//! - Pages: a file with more than `max_lines_per_file` statements becomes the main program of the
-//!   same name calling `NAME_1`, `NAME_2`, ... (`CALL NAME_1 ;`), each a complete program with
-//!   its `/ATTR` (copied, `LINE_COUNT` set), the statements and the `/POS` entries it uses (same
-//!   numbers). Pages after the first restate the `UFRAME_NUM`/`UTOOL_NUM` in force. Programs with
-//!   jumps, labels or an `END` before the last statement cannot be paged (error).
-//!
-//! Every diagnostic names file:line:col; parsing goes on after a bad statement and reports all
-//! errors (at most [`MAX_ERRORS`]).
+//! Fanuc LS reader: files -> [`LsFile`]s (statements over physical lines, `/POS` entries) ->
+//! execution with calls inlined -> motions and frames. The [`Analysis`] keeps what the writer and
+//! the paging need.
 
-use super::text_edit::{TextEdit, apply_edits, line_end_of};
-use super::{
-    ArmConfiguration, CorrectedSegment, DialectKind, Feed, FeedEdit, FeedSegment, FrameDefinition, FrameId, Interpolation,
-    Motion, NcDialect, NcOptions, NcProgram, PlacementEdit, ProgramEdits, SourceFile, SourceSpan, Target,
+use super::lex::{
+    Tok, byte, decimals_of, digits_end, eq_ic, ident_end, is_blank, is_ident, next_tok, number_end, parse_f64, parse_u32,
+    skip_blanks, skip_ws, starts_ic,
 };
-use crate::diagnostics::{Diagnostic, Diagnostics, Severity};
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use super::{INCH, MAX_CALL_DEPTH, MAX_ERRORS, MAX_MOTIONS, MAX_PHYSICAL_LINES, MAX_STEPS, MAX_WARNINGS, MM};
+use crate::diagnostics::{Diagnostic, Severity};
+use crate::nc::text_edit::line_end_of;
+use crate::nc::{ArmConfiguration, Feed, FrameDefinition, FrameId, Interpolation, Motion, SourceFile, SourceSpan, Target};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use robomach::deviation::Configuration;
 use robomach::robot::Joints;
 use std::collections::{BTreeMap, HashMap, HashSet};
+
+// =============================================================================================
+// Diagnostics
+// =============================================================================================
+
+#[derive(Debug, Default)]
+pub(crate) struct Diags {
+    pub errors: Vec<Diagnostic>,
+    warnings: Vec<Diagnostic>,
+    more_errors: usize,
+    more_warnings: usize,
+    /// Line starts of the texts diagnosed so far (keyed by address and length), so that each
+    /// diagnostic costs a binary search, not a scan of the file.
+    line_starts: HashMap<(usize, usize), Vec<usize>>,
+}
+
+impl Diags {
+    fn push(&mut self, severity: Severity, file: &str, text: &str, at: usize, message: String) {
+        let full = match severity {
+            Severity::Error => self.errors.len() >= MAX_ERRORS,
+            Severity::Warning => self.warnings.len() >= MAX_WARNINGS,
+        };
+        if full {
+            match severity {
+                Severity::Error => self.more_errors += 1,
+                Severity::Warning => self.more_warnings += 1,
+            }
+            return;
+        }
+        let key = (text.as_ptr() as usize, text.len());
+        let starts = self.line_starts.entry(key).or_insert_with(|| {
+            std::iter::once(0).chain(text.bytes().enumerate().filter(|&(_, c)| c == b'\n').map(|(i, _)| i + 1)).collect()
+        });
+        let d = diagnostic_at(severity, file, text, starts, at, message);
+        match severity {
+            Severity::Error => self.errors.push(d),
+            Severity::Warning => self.warnings.push(d),
+        }
+    }
+    pub fn error(&mut self, file: &str, text: &str, at: usize, message: impl Into<String>) {
+        self.push(Severity::Error, file, text, at, message.into());
+    }
+    fn warn(&mut self, file: &str, text: &str, at: usize, message: impl Into<String>) {
+        self.push(Severity::Warning, file, text, at, message.into());
+    }
+    pub fn general_error(&mut self, file: &str, message: impl Into<String>) {
+        if self.errors.len() < MAX_ERRORS {
+            self.errors.push(Diagnostic::error(file, 0, 0, "", message));
+        } else {
+            self.more_errors += 1;
+        }
+    }
+    pub fn finish(mut self) -> (Vec<Diagnostic>, Vec<Diagnostic>) {
+        if self.more_errors > 0 {
+            let file = self.errors.last().map(|d| d.file.clone()).unwrap_or_default();
+            self.errors.push(Diagnostic::error(&file, 0, 0, "", format!("{} more errors not shown", self.more_errors)));
+        }
+        if self.more_warnings > 0 {
+            let file = self.warnings.last().map(|d| d.file.clone()).unwrap_or_default();
+            self.warnings.push(Diagnostic::warning(&file, 0, 0, "", format!("{} more warnings not shown", self.more_warnings)));
+        }
+        (self.errors, self.warnings)
+    }
+}
+
+/// A diagnostic at byte `at` of `text` with the line starts `starts` of `text`.
+fn diagnostic_at(severity: Severity, file: &str, text: &str, starts: &[usize], at: usize, message: String) -> Diagnostic {
+    let mut at = at.min(text.len());
+    while !text.is_char_boundary(at) {
+        at -= 1;
+    }
+    let line = starts.partition_point(|&s| s <= at).max(1);
+    let start = starts.get(line - 1).copied().unwrap_or(0).min(at);
+    let end = text[at..].find('\n').map_or(text.len(), |p| at + p);
+    let column = text[start..at].chars().count() + 1;
+    Diagnostic::new(severity, file, line, column, &text[start..end], message)
+}
+
+// =============================================================================================
+// File model
+// =============================================================================================
 
 /// Hasher for small integer keys (position numbers): a multiply, no SipHash.
 #[derive(Debug, Default, Clone, Copy)]
@@ -150,238 +150,9 @@ impl PosIndex {
     }
 }
 
-/// The reader stops collecting errors after this many.
-pub const MAX_ERRORS: usize = 200;
-/// Most warnings kept; the rest are counted in a last warning.
-pub const MAX_WARNINGS: usize = 200;
-/// Deepest nesting of `CALL`s followed.
-pub const MAX_CALL_DEPTH: usize = 32;
-/// Most motions of a program (calls inlined); more is an error.
-pub const MAX_MOTIONS: usize = 20_000_000;
-/// Most statements executed while inlining calls; more is an error.
-const MAX_STEPS: usize = 100_000_000;
-/// Most physical lines of one statement or one position entry.
-const MAX_PHYSICAL_LINES: usize = 64;
-/// Most segments of one split motion.
-const MAX_SEGMENTS: usize = 10_000;
-
-const MM: f64 = 1e-3;
-const INCH: f64 = 25.4e-3;
-
-/// Fanuc TP ASCII programs (`.LS`).
-#[derive(Debug, Clone, Copy, Default)]
-pub struct FanucLs;
-
-impl NcDialect for FanucLs {
-    fn kind(&self) -> DialectKind {
-        DialectKind::FanucLs
-    }
-
-    fn parse(&self, files: Vec<SourceFile>, _options: &NcOptions) -> Result<NcProgram, Diagnostics> {
-        let a = analyse(&files);
-        if !a.errors.is_empty() {
-            return Err(Diagnostics(a.errors));
-        }
-        Ok(NcProgram { dialect: DialectKind::FanucLs, files, motions: a.motions, frames: a.frames, warnings: a.warnings })
-    }
-
-    fn rewrite(&self, program: &NcProgram, edits: &ProgramEdits, options: &NcOptions) -> Result<Vec<SourceFile>, Diagnostics> {
-        rewrite_program(program, edits, options)
-    }
-}
-
-/// Fuzz entry: parse the bytes (lossy UTF-8) and, when they parse, check that a rewrite without
-/// edits gives them back byte for byte.
-pub fn fuzz_parse(data: &[u8]) {
-    let text = String::from_utf8_lossy(data).into_owned();
-    let files = vec![SourceFile { name: "fuzz.LS".into(), path: None, text }];
-    let opts = NcOptions::default();
-    if let Ok(p) = FanucLs.parse(files.clone(), &opts) {
-        let out = FanucLs.rewrite(&p, &ProgramEdits::default(), &opts);
-        assert_eq!(out.ok(), Some(files), "rewrite without edits must give the input back");
-    }
-}
-
-// =============================================================================================
-// Diagnostics
-// =============================================================================================
-
-#[derive(Debug, Default)]
-struct Diags {
-    errors: Vec<Diagnostic>,
-    warnings: Vec<Diagnostic>,
-    more_errors: usize,
-    more_warnings: usize,
-    /// Line starts of the texts diagnosed so far (keyed by address and length), so that each
-    /// diagnostic costs a binary search, not a scan of the file.
-    line_starts: HashMap<(usize, usize), Vec<usize>>,
-}
-
-impl Diags {
-    fn push(&mut self, severity: Severity, file: &str, text: &str, at: usize, message: String) {
-        let full = match severity {
-            Severity::Error => self.errors.len() >= MAX_ERRORS,
-            Severity::Warning => self.warnings.len() >= MAX_WARNINGS,
-        };
-        if full {
-            match severity {
-                Severity::Error => self.more_errors += 1,
-                Severity::Warning => self.more_warnings += 1,
-            }
-            return;
-        }
-        let key = (text.as_ptr() as usize, text.len());
-        let starts = self.line_starts.entry(key).or_insert_with(|| {
-            std::iter::once(0).chain(text.bytes().enumerate().filter(|&(_, c)| c == b'\n').map(|(i, _)| i + 1)).collect()
-        });
-        let d = diagnostic_at(severity, file, text, starts, at, message);
-        match severity {
-            Severity::Error => self.errors.push(d),
-            Severity::Warning => self.warnings.push(d),
-        }
-    }
-    fn error(&mut self, file: &str, text: &str, at: usize, message: impl Into<String>) {
-        self.push(Severity::Error, file, text, at, message.into());
-    }
-    fn warn(&mut self, file: &str, text: &str, at: usize, message: impl Into<String>) {
-        self.push(Severity::Warning, file, text, at, message.into());
-    }
-    fn general_error(&mut self, file: &str, message: impl Into<String>) {
-        if self.errors.len() < MAX_ERRORS {
-            self.errors.push(Diagnostic::error(file, 0, 0, "", message));
-        } else {
-            self.more_errors += 1;
-        }
-    }
-    fn finish(mut self) -> (Vec<Diagnostic>, Vec<Diagnostic>) {
-        if self.more_errors > 0 {
-            let file = self.errors.last().map(|d| d.file.clone()).unwrap_or_default();
-            self.errors.push(Diagnostic::error(&file, 0, 0, "", format!("{} more errors not shown", self.more_errors)));
-        }
-        if self.more_warnings > 0 {
-            let file = self.warnings.last().map(|d| d.file.clone()).unwrap_or_default();
-            self.warnings.push(Diagnostic::warning(&file, 0, 0, "", format!("{} more warnings not shown", self.more_warnings)));
-        }
-        (self.errors, self.warnings)
-    }
-}
-
-/// A diagnostic at byte `at` of `text` with the line starts `starts` of `text`.
-fn diagnostic_at(severity: Severity, file: &str, text: &str, starts: &[usize], at: usize, message: String) -> Diagnostic {
-    let mut at = at.min(text.len());
-    while !text.is_char_boundary(at) {
-        at -= 1;
-    }
-    let line = starts.partition_point(|&s| s <= at).max(1);
-    let start = starts.get(line - 1).copied().unwrap_or(0).min(at);
-    let end = text[at..].find('\n').map_or(text.len(), |p| at + p);
-    let column = text[start..at].chars().count() + 1;
-    Diagnostic::new(severity, file, line, column, &text[start..end], message)
-}
-
-// =============================================================================================
-// Byte scanning helpers
-// =============================================================================================
-
-fn byte(b: &[u8], i: usize) -> u8 {
-    b.get(i).copied().unwrap_or(0)
-}
-
-fn is_blank(c: u8) -> bool {
-    c == b' ' || c == b'\t' || c == b'\r'
-}
-
-fn is_ident(c: u8) -> bool {
-    c.is_ascii_alphanumeric() || c == b'_' || c == b'$'
-}
-
-/// Skip blanks and line breaks, and the continuation `:` that starts a physical line.
-fn skip_ws(b: &[u8], mut i: usize, end: usize) -> usize {
-    while i < end {
-        let c = b[i];
-        if is_blank(c) {
-            i += 1;
-        } else if c == b'\n' {
-            i += 1;
-            while i < end && is_blank(b[i]) {
-                i += 1;
-            }
-            if i < end && b[i] == b':' {
-                i += 1;
-            }
-        } else {
-            break;
-        }
-    }
-    i
-}
-
-fn skip_blanks(b: &[u8], mut i: usize, end: usize) -> usize {
-    while i < end && is_blank(b[i]) {
-        i += 1;
-    }
-    i
-}
-
-fn ident_end(b: &[u8], mut i: usize, end: usize) -> usize {
-    while i < end && is_ident(b[i]) {
-        i += 1;
-    }
-    i
-}
-
-fn digits_end(b: &[u8], mut i: usize, end: usize) -> usize {
-    while i < end && b[i].is_ascii_digit() {
-        i += 1;
-    }
-    i
-}
-
-/// A decimal number `[+-]digits[.digits]` or `[+-].digits` at `i`: its end.
-fn number_end(b: &[u8], i: usize, end: usize) -> Option<usize> {
-    let mut j = i;
-    if j < end && (b[j] == b'-' || b[j] == b'+') {
-        j += 1;
-    }
-    let d0 = j;
-    j = digits_end(b, j, end);
-    let mut nd = j - d0;
-    if j < end && b[j] == b'.' {
-        let k = digits_end(b, j + 1, end);
-        nd += k - j - 1;
-        j = k;
-    }
-    (nd > 0).then_some(j)
-}
-
-fn parse_f64(text: &str, start: usize, end: usize) -> Option<f64> {
-    text.get(start..end)?.parse::<f64>().ok().filter(|v| v.is_finite())
-}
-
-fn parse_u32(text: &str, start: usize, end: usize) -> Option<u32> {
-    text.get(start..end)?.parse::<u32>().ok()
-}
-
-/// Digits after the decimal point of the number `s`.
-fn decimals_of(s: &str) -> usize {
-    s.find('.').map_or(0, |p| s.len() - p - 1)
-}
-
-fn eq_ic(a: &[u8], b: &str) -> bool {
-    a.eq_ignore_ascii_case(b.as_bytes())
-}
-
-fn starts_ic(a: &[u8], b: &str) -> bool {
-    a.len() >= b.len() && a[..b.len()].eq_ignore_ascii_case(b.as_bytes())
-}
-
-// =============================================================================================
-// File model
-// =============================================================================================
-
 /// Speed units of motion statements.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum SpeedUnit {
+pub(crate) enum SpeedUnit {
     Percent,
     MmPerSec,
     CmPerMin,
@@ -402,11 +173,11 @@ const UNITS: [(SpeedUnit, &str); 7] = [
 ];
 
 impl SpeedUnit {
-    fn index(self) -> usize {
+    pub fn index(self) -> usize {
         self as usize
     }
     /// Metres per second of one unit, for TCP speeds.
-    fn tcp_factor(self) -> Option<f64> {
+    pub fn tcp_factor(self) -> Option<f64> {
         match self {
             SpeedUnit::MmPerSec => Some(MM),
             SpeedUnit::CmPerMin => Some(10.0 * MM / 60.0),
@@ -417,7 +188,7 @@ impl SpeedUnit {
 }
 
 #[derive(Debug, Clone, Copy)]
-enum Speed {
+pub(crate) enum Speed {
     /// A constant: `num` is the number's bytes, `end` the end of the unit.
     Value { unit: SpeedUnit, value: f64, num: (usize, usize), end: usize },
     /// `max_speed`.
@@ -427,7 +198,7 @@ enum Speed {
 }
 
 impl Speed {
-    fn span(&self) -> (usize, usize) {
+    pub fn span(&self) -> (usize, usize) {
         match *self {
             Speed::Value { num, end, .. } => (num.0, end),
             Speed::Max { span } | Speed::Register { span } => span,
@@ -442,7 +213,7 @@ impl Speed {
 }
 
 #[derive(Debug, Clone, Copy)]
-enum PosRefKind {
+pub(crate) enum PosRefKind {
     /// `P[n]`.
     P(u32),
     /// `PR[n]` (number if constant).
@@ -452,31 +223,31 @@ enum PosRefKind {
 }
 
 #[derive(Debug, Clone, Copy)]
-struct PosRef {
-    kind: PosRefKind,
-    span: (usize, usize),
+pub(crate) struct PosRef {
+    pub kind: PosRefKind,
+    pub span: (usize, usize),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum MoveKind {
+pub(crate) enum MoveKind {
     J,
     L,
     C,
 }
 
 #[derive(Debug, Clone, Copy)]
-struct MotionStmt {
-    kind: MoveKind,
-    via: Option<PosRef>,
-    target: PosRef,
-    speed: Speed,
-    term: (usize, usize),
+pub(crate) struct MotionStmt {
+    pub kind: MoveKind,
+    pub via: Option<PosRef>,
+    pub target: PosRef,
+    pub speed: Speed,
+    pub term: (usize, usize),
     /// Options after the termination (trimmed; empty range if none).
-    options: (usize, usize),
+    pub options: (usize, usize),
 }
 
 #[derive(Debug, Clone, Copy)]
-enum Stmt {
+pub(crate) enum Stmt {
     Motion(MotionStmt),
     UframeNum(Option<u32>),
     UtoolNum(Option<u32>),
@@ -508,33 +279,33 @@ enum Stmt {
 
 /// One TP statement (one or more physical lines).
 #[derive(Debug, Clone, Copy)]
-struct TpLine {
+pub(crate) struct TpLine {
     /// First byte of its first physical line.
-    start: usize,
+    pub start: usize,
     /// End of its last physical line, line end excluded.
-    end: usize,
+    pub end: usize,
     /// Start of the next physical line.
-    next: usize,
+    pub next: usize,
     /// 1-based file line of `start`.
-    line_no: usize,
+    pub line_no: usize,
     /// The `:` after the number.
-    colon: usize,
+    pub colon: usize,
     /// The number, if written.
-    number: Option<u32>,
+    pub number: Option<u32>,
     /// The final `;`.
-    semicolon: usize,
-    stmt: Stmt,
+    pub semicolon: usize,
+    pub stmt: Stmt,
 }
 
 /// A `/POS` value: end of its `=`, start and end of the number.
-type Field = (usize, usize, usize);
+pub(crate) type Field = (usize, usize, usize);
 
 /// A known element of a position register: value and the span of the constant that set it
 /// (`None`: zero from `PR[k]=LPOS-LPOS`).
 type PrElement = (f64, Option<(usize, usize)>);
 
 #[derive(Debug, Clone, Copy)]
-enum PosData {
+pub(crate) enum PosData {
     /// X, Y, Z [mm], W, P, R [deg] and where each value is written.
     Cart { v: [f64; 6], fields: [Field; 6] },
     /// J1..J6 [deg].
@@ -542,27 +313,27 @@ enum PosData {
 }
 
 #[derive(Debug, Clone, Copy)]
-struct PosEntry {
-    n: u32,
-    start: usize,
+pub(crate) struct PosEntry {
+    pub n: u32,
+    pub start: usize,
     /// End of `};`.
-    end: usize,
+    pub end: usize,
     /// Start of the next line.
-    next: usize,
-    line_no: usize,
+    pub next: usize,
+    pub line_no: usize,
     /// Number (and label) inside `P[...]`.
-    header: (usize, usize),
+    pub header: (usize, usize),
     uf: Option<u32>,
     ut: Option<u32>,
     /// Inside the quotes of `CONFIG : '...'`.
     config: Option<(usize, usize)>,
-    data: PosData,
+    pub data: PosData,
     /// Extended axes or further motion groups (not modelled).
-    extra: bool,
+    pub extra: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Numbering {
+pub(crate) enum Numbering {
     /// `1:`, `2:`, ... in order.
     Sequential,
     /// Bare `:` everywhere.
@@ -572,34 +343,34 @@ enum Numbering {
 }
 
 #[derive(Debug, Clone)]
-struct LsFile {
-    name: String,
+pub(crate) struct LsFile {
+    pub name: String,
     /// `/PROG` name bytes.
-    prog_name: (usize, usize),
+    pub prog_name: (usize, usize),
     /// `/PROG` line (start, next line start).
-    prog_line: (usize, usize),
+    pub prog_line: (usize, usize),
     /// `/MN` line (start, next line start).
-    mn_line: Option<(usize, usize)>,
-    line_count: Option<(usize, usize)>,
-    lines: Vec<TpLine>,
+    pub mn_line: Option<(usize, usize)>,
+    pub line_count: Option<(usize, usize)>,
+    pub lines: Vec<TpLine>,
     /// `/POS` line (start, next line start).
-    pos_line: Option<(usize, usize)>,
-    entries: Vec<PosEntry>,
+    pub pos_line: Option<(usize, usize)>,
+    pub entries: Vec<PosEntry>,
     index: PosIndex,
     /// `/END` line (start, next line start).
-    end_line: Option<(usize, usize)>,
-    max_p: u32,
-    speed_decimals: [usize; 7],
-    omit_leading_zero: bool,
-    numbering: Numbering,
-    line_end: &'static str,
+    pub end_line: Option<(usize, usize)>,
+    pub max_p: u32,
+    pub speed_decimals: [usize; 7],
+    pub omit_leading_zero: bool,
+    pub numbering: Numbering,
+    pub line_end: &'static str,
 }
 
 impl LsFile {
-    fn name_upper(&self, text: &str) -> String {
+    pub fn name_upper(&self, text: &str) -> String {
         text.get(self.prog_name.0..self.prog_name.1).unwrap_or("").to_ascii_uppercase()
     }
-    fn entry(&self, n: u32) -> Option<&PosEntry> {
+    pub fn entry(&self, n: u32) -> Option<&PosEntry> {
         self.index.get(n).and_then(|i| self.entries.get(i))
     }
 }
@@ -826,7 +597,7 @@ fn parse_file(name: &str, text: &str, d: &mut Diags) -> LsFile {
 }
 
 /// `P[n` numbers written in a statement (positions of active and disabled lines).
-fn p_refs(b: &[u8]) -> impl Iterator<Item = u32> + '_ {
+pub(crate) fn p_refs(b: &[u8]) -> impl Iterator<Item = u32> + '_ {
     let mut i = 0;
     std::iter::from_fn(move || {
         while i + 2 < b.len() {
@@ -1232,41 +1003,6 @@ fn parse_speed(text: &str, i: usize, end: usize) -> Result<Speed, (usize, String
     Ok(Speed::Register { span: (i, e) })
 }
 
-/// Tokens of a position entry body.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Tok {
-    Ident,
-    Num,
-    Str,
-    Punct(u8),
-}
-
-fn next_tok(b: &[u8], mut i: usize, end: usize) -> Option<(Tok, usize, usize)> {
-    while i < end && (is_blank(b[i]) || b[i] == b'\n') {
-        i += 1;
-    }
-    if i >= end {
-        return None;
-    }
-    let c = b[i];
-    if c.is_ascii_alphabetic() || c == b'_' {
-        return Some((Tok::Ident, i, ident_end(b, i, end)));
-    }
-    if c == b'\'' || c == b'"' {
-        let close = b[i + 1..end].iter().position(|&x| x == c || x == b'\n').map_or(end, |p| i + 1 + p);
-        return Some((Tok::Str, i, (close + 1).min(end)));
-    }
-    if let Some(e) = number_end(b, i, end) {
-        return Some((Tok::Num, i, e));
-    }
-    let mut e = i + 1;
-    // Whole UTF-8 chars: skip continuation bytes.
-    while e < end && (b[e] & 0xC0) == 0x80 {
-        e += 1;
-    }
-    Some((Tok::Punct(c), i, e))
-}
-
 #[allow(clippy::too_many_arguments)]
 fn pos_entry(f: &mut LsFile, name: &str, text: &str, d: &mut Diags, start: usize, end: usize, next: usize, line_no: usize) {
     match parse_pos_entry(text, start, end) {
@@ -1445,45 +1181,45 @@ fn parse_pos_entry(text: &str, start: usize, end: usize) -> EntryResult {
 
 /// Where a motion of the model comes from.
 #[derive(Debug, Clone, Copy)]
-struct ExecMotion {
-    file: usize,
-    line: usize,
+pub(crate) struct ExecMotion {
+    pub file: usize,
+    pub line: usize,
     /// Index of the previous motion when the start of this one is known.
-    prev: Option<usize>,
+    pub prev: Option<usize>,
 }
 
 /// A `UFRAME[n]=PR[k]` statement and, when all six values are constants of the file, the lines
 /// that set them.
 #[derive(Debug, Clone, Copy)]
-struct UframeSet {
-    file: usize,
-    line: usize,
-    frame: u32,
-    pr: u32,
+pub(crate) struct UframeSet {
+    pub file: usize,
+    pub line: usize,
+    pub frame: u32,
+    pub pr: u32,
     /// Value spans of `PR[k,1..6]=` when every element is a constant assignment.
-    editable: Option<[(usize, usize); 6]>,
+    pub editable: Option<[(usize, usize); 6]>,
 }
 
 #[derive(Debug, Default)]
-struct Analysis {
-    ls: Vec<LsFile>,
-    motions: Vec<Motion>,
-    exec: Vec<ExecMotion>,
-    frames: Vec<FrameDefinition>,
-    uframe_sets: Vec<UframeSet>,
+pub(crate) struct Analysis {
+    pub ls: Vec<LsFile>,
+    pub motions: Vec<Motion>,
+    pub exec: Vec<ExecMotion>,
+    pub frames: Vec<FrameDefinition>,
+    pub uframe_sets: Vec<UframeSet>,
     /// First statement (file, line) in execution order that uses each user frame.
-    first_use: BTreeMap<u32, (usize, usize)>,
+    pub first_use: BTreeMap<u32, (usize, usize)>,
     /// Position registers referenced anywhere.
-    prs_used: HashSet<u32>,
+    pub prs_used: HashSet<u32>,
     /// Executions of each statement, per file.
-    exec_counts: Vec<Vec<u32>>,
+    pub exec_counts: Vec<Vec<u32>>,
     /// Motion statements left out of the model (register targets): file, line, frame in force.
-    omitted: Vec<(usize, usize, FrameId)>,
-    errors: Vec<Diagnostic>,
-    warnings: Vec<Diagnostic>,
+    pub omitted: Vec<(usize, usize, FrameId)>,
+    pub errors: Vec<Diagnostic>,
+    pub warnings: Vec<Diagnostic>,
 }
 
-fn analyse(files: &[SourceFile]) -> Analysis {
+pub(crate) fn analyse(files: &[SourceFile]) -> Analysis {
     let mut d = Diags::default();
     let mut a = Analysis::default();
     if files.is_empty() {
@@ -1506,14 +1242,14 @@ fn analyse(files: &[SourceFile]) -> Analysis {
 }
 
 /// Pose from X, Y, Z [mm] and W, P, R [deg]: `R = Rz(r) Ry(p) Rx(w)`.
-fn pose_from_xyzwpr(v: &[f64; 6]) -> Isometry3<f64> {
+pub(crate) fn pose_from_xyzwpr(v: &[f64; 6]) -> Isometry3<f64> {
     let rot = UnitQuaternion::from_euler_angles(v[3].to_radians(), v[4].to_radians(), v[5].to_radians());
     Isometry3::from_parts(Translation3::new(v[0] * MM, v[1] * MM, v[2] * MM), rot)
 }
 
 /// X, Y, Z [mm], W, P, R [deg] of a pose; angles within 180 deg of `near` (the values written
 /// before) so that an edit does not jump between equivalent angles.
-fn xyzwpr_from_pose(pose: &Isometry3<f64>, near: Option<&[f64; 6]>) -> [f64; 6] {
+pub(crate) fn xyzwpr_from_pose(pose: &Isometry3<f64>, near: Option<&[f64; 6]>) -> [f64; 6] {
     let t = pose.translation.vector / MM;
     let (w, p, r) = pose.rotation.euler_angles();
     let mut v = [t.x, t.y, t.z, w.to_degrees(), p.to_degrees(), r.to_degrees()];
@@ -1591,7 +1327,7 @@ fn frame_id(n: u32) -> FrameId {
     if n == 0 { FrameId::Base } else { FrameId::Number(n) }
 }
 
-fn decode_config(raw: &str) -> Option<Configuration> {
+pub(crate) fn decode_config(raw: &str) -> Option<Configuration> {
     let letters = raw.split(',').next()?;
     let mut it = letters.split_whitespace();
     let (f, u, t) = (it.next()?, it.next()?, it.next()?);
@@ -1861,1073 +1597,3 @@ fn motion(
     a.exec.push(ExecMotion { file: fi, line: li, prev: st.prev });
     st.prev = Some(index);
 }
-
-// =============================================================================================
-// Writer
-// =============================================================================================
-
-/// A statement to insert before an existing one (numbers are assigned at the end).
-#[derive(Debug, Clone)]
-enum NewLine {
-    /// One physical line: the text after `n:` up to and including `;`.
-    Single(String),
-    /// A circular motion: first physical line after `n:`, then the whole continuation line.
-    Double(String, String),
-}
-
-#[derive(Debug, Default)]
-struct FilePlan {
-    edits: Vec<TextEdit>,
-    inserts: BTreeMap<usize, Vec<NewLine>>,
-    new_entries: String,
-    next_p: u32,
-}
-
-struct Writer<'a> {
-    files: &'a [SourceFile],
-    a: &'a Analysis,
-    plans: Vec<FilePlan>,
-    errors: Diags,
-    /// Statements of each file that name each `P[n]` (built when first needed).
-    p_uses: Vec<Option<HashMap<u32, usize>>>,
-}
-
-fn rewrite_program(program: &NcProgram, edits: &ProgramEdits, options: &NcOptions) -> Result<Vec<SourceFile>, Diagnostics> {
-    let files = &program.files;
-    let a = analyse(files);
-    if !a.errors.is_empty() {
-        return Err(Diagnostics(a.errors));
-    }
-    if a.motions.len() != program.motions.len() {
-        return Err(Diagnostics(vec![Diagnostic::error(
-            files.first().map_or("", |f| f.name.as_str()),
-            0,
-            0,
-            "",
-            format!(
-                "the program has {} motions but its files give {}: expected the program as parsed",
-                program.motions.len(),
-                a.motions.len()
-            ),
-        )]));
-    }
-    let mut w = Writer {
-        files,
-        a: &a,
-        plans: a.ls.iter().map(|f| FilePlan { next_p: f.max_p.saturating_add(1), ..FilePlan::default() }).collect(),
-        errors: Diags::default(),
-        p_uses: vec![None; a.ls.len()],
-    };
-
-    w.feeds(&edits.feeds);
-    if let Some(p) = &edits.placement {
-        w.placement(p, options);
-    }
-    let edits_list = w.finish();
-    if !w.errors.errors.is_empty() {
-        return Err(Diagnostics(w.errors.finish().0));
-    }
-    let out = apply_edits(files, &edits_list)
-        .map_err(|e| Diagnostics(vec![Diagnostic::error("", 0, 0, "", format!("internal writer error: {e}"))]))?;
-    match edits.max_lines_per_file {
-        Some(n) => page(out, n),
-        None => Ok(out),
-    }
-}
-
-/// `v` with `decimals` digits; no sign on zero; `.5` instead of `0.5` if `omit_leading_zero`.
-fn fmt_fixed(v: f64, decimals: usize, omit_leading_zero: bool) -> String {
-    let mut s = format!("{v:.decimals$}");
-    if s.starts_with('-') && s[1..].bytes().all(|c| c == b'0' || c == b'.') {
-        s.remove(0);
-    }
-    if omit_leading_zero && decimals > 0 {
-        if let Some(rest) = s.strip_prefix("0.") {
-            s = format!(".{rest}");
-        } else if let Some(rest) = s.strip_prefix("-0.") {
-            s = format!("-.{rest}");
-        }
-    }
-    s
-}
-
-/// Speed value in a unit with `decimals` digits: rounded to nearest, at least one last digit.
-fn fmt_speed(v: f64, decimals: usize) -> String {
-    let scale = 10f64.powi(decimals as i32);
-    let x = ((v * scale).round() / scale).max(1.0 / scale);
-    fmt_fixed(x, decimals, false)
-}
-
-/// Number field `   12` (spaces then digits up to the `:`): the same width for `k` when the field
-/// is padded with spaces, else its blanks and the digits.
-fn number_field(field: &str, k: usize) -> String {
-    let digits = field.trim_start();
-    let pad = &field[..field.len() - digits.len()];
-    if pad.bytes().all(|c| c == b' ') { format!("{k:>w$}", w = field.len()) } else { format!("{pad}{k}") }
-}
-
-impl Writer<'_> {
-    fn text(&self, fi: usize) -> &str {
-        &self.files[fi].text
-    }
-
-    fn err_at(&mut self, fi: usize, at: usize, msg: impl Into<String>) {
-        let (name, text) = (&self.files[fi].name, &self.files[fi].text);
-        self.errors.error(name, text, at, msg);
-    }
-
-    fn motion_stmt(&self, e: usize) -> Option<(usize, &TpLine, MotionStmt)> {
-        let x = self.a.exec.get(e)?;
-        let l = self.a.ls.get(x.file)?.lines.get(x.line)?;
-        match l.stmt {
-            Stmt::Motion(m) => Some((x.file, l, m)),
-            _ => None,
-        }
-    }
-
-    fn feeds(&mut self, feeds: &BTreeMap<usize, FeedEdit>) {
-        // A statement executed more than once (a called program) must get one edit for all:
-        // the motions of such statements, collected when first needed.
-        let mut multi: Option<HashMap<(usize, usize), Vec<usize>>> = None;
-        let mut done: HashSet<(usize, usize)> = HashSet::new();
-        for (&e, edit) in feeds {
-            let Some(x) = self.a.exec.get(e).copied() else {
-                self.errors.general_error(
-                    self.files.first().map_or("", |f| f.name.as_str()),
-                    format!("feed edit for motion {e}: the program has {} motions", self.a.exec.len()),
-                );
-                continue;
-            };
-            let key = (x.file, x.line);
-            if !done.insert(key) {
-                continue;
-            }
-            let uses = if self.executions(x.file, x.line) > 1 {
-                let a = self.a;
-                let map = multi.get_or_insert_with(|| {
-                    let mut m: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
-                    for (i, y) in a.exec.iter().enumerate() {
-                        if a.exec_counts[y.file][y.line] > 1 {
-                            m.entry((y.file, y.line)).or_default().push(i);
-                        }
-                    }
-                    m
-                });
-                map.get(&key).cloned().unwrap_or_default()
-            } else {
-                Vec::new()
-            };
-            if uses.len() > 1 && uses.iter().any(|u| feeds.get(u) != Some(edit)) {
-                let l = self.a.ls[x.file].lines[x.line];
-                let list: Vec<String> = uses.iter().map(|u| u.to_string()).collect();
-                self.err_at(
-                    x.file,
-                    l.start,
-                    format!("motions {} are this one statement of a program called several times: expected the same feed edit for all of them", list.join(", ")),
-                );
-                continue;
-            }
-            if matches!(edit, FeedEdit::Split(_) | FeedEdit::Corrected(_)) && uses.len() > 1 {
-                let a = self.a;
-                let start_of = |u: usize| a.exec[u].prev.map(|p| (&a.motions[p].target, &a.motions[p].frame));
-                if uses.iter().any(|&u| start_of(u) != start_of(uses[0])) {
-                    let at = a.ls[x.file].lines[x.line].start;
-                    self.err_at(
-                        x.file,
-                        at,
-                        "this statement of a program called several times starts from different points: it cannot be split",
-                    );
-                    continue;
-                }
-            }
-            match edit {
-                FeedEdit::Set(v) => self.set_feed(e, *v),
-                FeedEdit::Split(segs) => self.split(e, segs),
-                FeedEdit::Corrected(segs) => self.corrected(e, segs),
-            }
-        }
-    }
-
-    fn check_feed(&mut self, fi: usize, at: usize, v: f64) -> bool {
-        if v.is_finite() && v > 0.0 {
-            true
-        } else {
-            self.err_at(fi, at, format!("feed {v} m/s: expected a positive finite TCP speed"));
-            false
-        }
-    }
-
-    /// Text replacing the speed of `m` by the TCP speed `v` [m/s], and the span it replaces.
-    fn speed_text(&self, fi: usize, m: &MotionStmt, v: f64) -> ((usize, usize), String) {
-        let f = &self.a.ls[fi];
-        match m.speed {
-            Speed::Value { unit, num, .. } if unit.tcp_factor().is_some() => {
-                let factor = unit.tcp_factor().unwrap_or(MM);
-                (num, fmt_speed(v / factor, f.speed_decimals[unit.index()]))
-            }
-            _ => {
-                let span = m.speed.span();
-                (span, format!("{}mm/sec", fmt_speed(v / MM, f.speed_decimals[SpeedUnit::MmPerSec.index()])))
-            }
-        }
-    }
-
-    fn joint_feed_error(&mut self, fi: usize, m: &MotionStmt) -> bool {
-        let tcp = matches!(m.speed, Speed::Value { unit, .. } if unit.tcp_factor().is_some());
-        if m.kind == MoveKind::J && !tcp {
-            self.err_at(
-                fi,
-                m.speed.span().0,
-                "a joint motion's speed is a joint speed: a TCP feed cannot be set (expected an L or C motion)",
-            );
-            return true;
-        }
-        false
-    }
-
-    fn set_feed(&mut self, e: usize, v: f64) {
-        let Some((fi, l, m)) = self.motion_stmt(e) else { return };
-        let l = *l;
-        if !self.check_feed(fi, l.start, v) || self.joint_feed_error(fi, &m) {
-            return;
-        }
-        let (span, text) = self.speed_text(fi, &m, v);
-        self.plans[fi].edits.push(TextEdit { span: SourceSpan { file: fi, start: span.0, end: span.1, line: l.line_no }, text });
-    }
-
-    /// How often statement `li` of file `fi` is executed.
-    fn executions(&self, fi: usize, li: usize) -> u32 {
-        self.a.exec_counts.get(fi).and_then(|v| v.get(li)).copied().unwrap_or(0)
-    }
-
-    /// Number of statements of file `fi` that name `P[n]`.
-    fn p_use_count(&mut self, fi: usize, n: u32) -> usize {
-        let a = self.a;
-        let text = self.files[fi].text.as_bytes();
-        let map = self.p_uses[fi].get_or_insert_with(|| {
-            let mut m = HashMap::new();
-            for l in &a.ls[fi].lines {
-                let mut seen: Vec<u32> = p_refs(&text[l.start..l.end]).collect();
-                seen.sort_unstable();
-                seen.dedup();
-                for k in seen {
-                    *m.entry(k).or_insert(0) += 1;
-                }
-            }
-            m
-        });
-        map.get(&n).copied().unwrap_or(0)
-    }
-
-    fn new_p(&mut self, fi: usize) -> u32 {
-        let p = self.plans[fi].next_p;
-        self.plans[fi].next_p = p.saturating_add(1);
-        p
-    }
-
-    /// A copy of entry `e` as `P[n]` with Cartesian values `v`.
-    fn entry_copy(&self, fi: usize, e: &PosEntry, n: u32, v: &[f64; 6]) -> String {
-        let text = self.text(fi);
-        let mut reps: Vec<((usize, usize), String)> = vec![(e.header, n.to_string())];
-        if let PosData::Cart { fields, .. } = e.data {
-            for (k, fld) in fields.iter().enumerate() {
-                reps.push(self.field_edit(fi, *fld, v[k]));
-            }
-        }
-        reps.sort_by_key(|r| r.0.0);
-        let mut s = String::with_capacity(e.end - e.start + 16);
-        let mut pos = e.start;
-        for ((a, b), t) in reps {
-            s.push_str(&text[pos..a]);
-            s.push_str(&t);
-            pos = b;
-        }
-        s.push_str(&text[pos..e.end]);
-        s.push_str(self.a.ls[fi].line_end);
-        s
-    }
-
-    /// Replacement of a `/POS` value keeping its column alignment.
-    fn field_edit(&self, fi: usize, (eq_end, ns, ne): Field, v: f64) -> ((usize, usize), String) {
-        let text = self.text(fi);
-        let f = &self.a.ls[fi];
-        let decimals = decimals_of(&text[ns..ne]);
-        let s = fmt_fixed(v, decimals, f.omit_leading_zero);
-        let pad = &text[eq_end..ns];
-        if !pad.is_empty() && pad.bytes().all(|c| c == b' ') {
-            let w = (ne - eq_end).max(s.len() + 1);
-            ((eq_end, ne), format!("{s:>w$}"))
-        } else {
-            ((ns, ne), s)
-        }
-    }
-
-    fn cart_values(&self, fi: usize, n: u32) -> Option<[f64; 6]> {
-        match self.a.ls[fi].entry(n)?.data {
-            PosData::Cart { v, .. } => Some(v),
-            PosData::Joint { .. } => None,
-        }
-    }
-
-    fn split(&mut self, e: usize, segs: &[FeedSegment]) {
-        let Some((fi, l, m)) = self.motion_stmt(e) else { return };
-        let l = *l;
-        if segs.is_empty() || segs.len() > MAX_SEGMENTS {
-            self.err_at(fi, l.start, format!("split of motion {e} into {} segments: expected 1 to {MAX_SEGMENTS}", segs.len()));
-            return;
-        }
-        let mut last = 0.0;
-        for s in segs {
-            if !(s.end_fraction > last && s.end_fraction <= 1.0 + 1e-12) {
-                self.err_at(
-                    fi,
-                    l.start,
-                    format!("split of motion {e}: fractions must increase within (0, 1], got {}", s.end_fraction),
-                );
-                return;
-            }
-            if !self.check_feed(fi, l.start, s.feed) {
-                return;
-            }
-            last = s.end_fraction;
-        }
-        if (last - 1.0).abs() > 1e-9 {
-            self.err_at(fi, l.start, format!("split of motion {e}: the last segment must end at fraction 1, got {last}"));
-            return;
-        }
-        let last_feed = segs[segs.len() - 1].feed;
-        if segs.len() == 1 {
-            self.set_feed(e, last_feed);
-            return;
-        }
-        if m.kind == MoveKind::J {
-            self.err_at(fi, l.start, "a joint motion cannot be split along a path: expected an L or C motion");
-            return;
-        }
-        let Some((start_pose, end_pose)) = self.path_end_poses(e, fi, l.start, m.target.span.0, "split along the path", "split")
-        else {
-            return;
-        };
-        let motion = &self.a.motions[e];
-        let PosRefKind::P(end_n) = m.target.kind else { return };
-        let Some(end_entry) = self.a.ls[fi].entry(end_n).copied() else { return };
-        if end_entry.extra {
-            self.err_at(fi, end_entry.start, "positions with extended axes cannot be split: not supported");
-            return;
-        }
-        let end_vals = self.cart_values(fi, end_n).unwrap_or([0.0; 6]);
-        match (m.kind, &motion.interpolation) {
-            (MoveKind::C, Interpolation::Circular { via }) => {
-                let Target::Pose { pose: via_pose, .. } = **via else {
-                    self.err_at(fi, l.start, "the via point is a joint position: a circular motion with it cannot be split");
-                    return;
-                };
-                self.split_circular(
-                    fi,
-                    self.a.exec[e].line,
-                    &l,
-                    &m,
-                    &end_entry,
-                    &end_vals,
-                    &start_pose,
-                    &via_pose,
-                    &end_pose,
-                    segs,
-                );
-            }
-            _ => {
-                let mut lines = Vec::new();
-                for s in &segs[..segs.len() - 1] {
-                    let pose = interpolate_line(&start_pose, &end_pose, s.end_fraction);
-                    let n = self.new_p(fi);
-                    let vals = xyzwpr_from_pose(&pose, Some(&end_vals));
-                    let entry = self.entry_copy(fi, &end_entry, n, &vals);
-                    self.plans[fi].new_entries.push_str(&entry);
-                    lines.push(NewLine::Single(self.motion_body(fi, &l, &m, n, s.feed)));
-                }
-                let li = self.a.exec[e].line;
-                self.plans[fi].inserts.entry(li).or_default().extend(lines);
-                self.set_feed(e, last_feed);
-            }
-        }
-    }
-
-    /// The Cartesian start and end poses of motion `e` (both in its frame), to split or correct it
-    /// along its path; else an error at the target (`target_at`) or the statement (`line_start`):
-    /// "... expected a Cartesian position to {to_what}", "... it cannot be {verb}".
-    fn path_end_poses(
-        &mut self,
-        e: usize,
-        fi: usize,
-        line_start: usize,
-        target_at: usize,
-        to_what: &str,
-        verb: &str,
-    ) -> Option<(Isometry3<f64>, Isometry3<f64>)> {
-        let motion = &self.a.motions[e];
-        let Target::Pose { pose: end_pose, .. } = motion.target else {
-            self.err_at(
-                fi,
-                target_at,
-                format!("the motion's target is a joint position: expected a Cartesian position to {to_what}"),
-            );
-            return None;
-        };
-        let start = self.a.exec[e].prev.and_then(|p| self.a.motions.get(p)).and_then(|pm| match pm.target {
-            Target::Pose { pose, .. } if pm.frame == motion.frame => Some(pose),
-            _ => None,
-        });
-        let Some(start_pose) = start else {
-            self.err_at(
-                fi,
-                line_start,
-                format!("the start of this motion is not a known Cartesian position in the same frame: it cannot be {verb}"),
-            );
-            return None;
-        };
-        Some((start_pose, end_pose))
-    }
-
-    /// [`FeedEdit::Corrected`]: new `P[]` at the corrected segment ends, `L` lines to them
-    /// before the statement, which goes to the last one (a `C` statement becomes one `L` line).
-    fn corrected(&mut self, e: usize, segs: &[CorrectedSegment]) {
-        let Some((fi, l, m)) = self.motion_stmt(e) else { return };
-        let l = *l;
-        if let Err(msg) = super::check_corrected_segments(segs) {
-            self.err_at(fi, l.start, format!("corrected motion {e}: {msg}"));
-            return;
-        }
-        if segs.len() > MAX_SEGMENTS {
-            self.err_at(
-                fi,
-                l.start,
-                format!("corrected motion {e} has {} segments: expected at most {MAX_SEGMENTS}", segs.len()),
-            );
-            return;
-        }
-        if m.kind == MoveKind::J {
-            self.err_at(fi, l.start, "a joint motion cannot be corrected along a path: expected an L or C motion");
-            return;
-        }
-        if segs.iter().any(|s| !self.check_feed(fi, l.start, s.feed)) {
-            return;
-        }
-        let Some((start_pose, end_pose)) = self.path_end_poses(
-            e,
-            fi,
-            l.start,
-            m.target.span.0,
-            "correct (joint positions need inverse kinematics)",
-            "corrected",
-        ) else {
-            return;
-        };
-        let motion = &self.a.motions[e];
-        let PosRefKind::P(end_n) = m.target.kind else {
-            self.err_at(fi, m.target.span.0, "the target is a position register: expected a P[] position to correct");
-            return;
-        };
-        let Some(end_entry) = self.a.ls[fi].entry(end_n).copied() else { return };
-        if end_entry.extra {
-            self.err_at(fi, end_entry.start, "positions with extended axes cannot be corrected: not supported");
-            return;
-        }
-        let end_vals = self.cart_values(fi, end_n).unwrap_or([0.0; 6]);
-        let arc = match (m.kind, &motion.interpolation) {
-            (MoveKind::C, Interpolation::Circular { via }) => {
-                let Target::Pose { pose: via_pose, .. } = **via else {
-                    self.err_at(fi, l.start, "the via point is a joint position: a circular motion with it cannot be corrected");
-                    return;
-                };
-                let Some(arc) = Arc3::through(&start_pose, &via_pose, &end_pose) else {
-                    self.err_at(fi, l.start, "circular motion through three collinear points: it cannot be corrected");
-                    return;
-                };
-                Some(arc)
-            }
-            _ => None,
-        };
-        let mut numbers = Vec::with_capacity(segs.len());
-        for s in segs {
-            let f = s.end_fraction.min(1.0);
-            let pose = match &arc {
-                Some(arc) => arc.pose_at(&start_pose, &end_pose, f),
-                None => interpolate_line(&start_pose, &end_pose, f),
-            };
-            let n = self.new_p(fi);
-            let vals = xyzwpr_from_pose(&s.correction.apply(&pose), Some(&end_vals));
-            let entry = self.entry_copy(fi, &end_entry, n, &vals);
-            self.plans[fi].new_entries.push_str(&entry);
-            numbers.push(n);
-        }
-        let text = self.text(fi).to_owned();
-        let mut lines = Vec::new();
-        for (s, &n) in segs.iter().zip(&numbers).take(segs.len() - 1) {
-            let body = if m.kind == MoveKind::C {
-                let (sp, st) = self.speed_text(fi, &m, s.feed);
-                format!("L P[{n}] {st}{}", self.tail_after_speed(fi, &l, &m, sp.1))
-            } else {
-                self.motion_body(fi, &l, &m, n, s.feed)
-            };
-            lines.push(NewLine::Single(body));
-        }
-        let li = self.a.exec[e].line;
-        self.plans[fi].inserts.entry(li).or_default().extend(lines);
-        let last = numbers[numbers.len() - 1];
-        let last_feed = segs[segs.len() - 1].feed;
-        if m.kind == MoveKind::C {
-            let (sp, st) = self.speed_text(fi, &m, last_feed);
-            let body = format!("L P[{last}] {st}{}", &text[sp.1..=l.semicolon]);
-            self.plans[fi].edits.push(TextEdit {
-                span: SourceSpan { file: fi, start: l.colon + 1, end: l.semicolon + 1, line: l.line_no },
-                text: body,
-            });
-        } else {
-            self.plans[fi].edits.push(TextEdit {
-                span: SourceSpan { file: fi, start: m.target.span.0, end: m.target.span.1, line: l.line_no },
-                text: format!("P[{last}]"),
-            });
-            self.set_feed(e, last_feed);
-        }
-    }
-
-    /// Body (after `n:`) of an intermediate L line to `P[n]` at feed `v`.
-    fn motion_body(&self, fi: usize, l: &TpLine, m: &MotionStmt, n: u32, v: f64) -> String {
-        let text = self.text(fi);
-        let (sp, st) = self.speed_text(fi, m, v);
-        let mut s = String::with_capacity(64);
-        s.push_str(&text[l.colon + 1..m.target.span.0]);
-        s.push_str(&format!("P[{n}]"));
-        s.push_str(&text[m.target.span.1..sp.0]);
-        s.push_str(&st);
-        s.push_str(&self.tail_after_speed(fi, l, m, sp.1));
-        s
-    }
-
-    /// From the end of the speed to `;`: `CNT100` and the options kept on intermediate points.
-    fn tail_after_speed(&self, fi: usize, l: &TpLine, m: &MotionStmt, speed_end: usize) -> String {
-        let text = self.text(fi);
-        let keep = ["ACC", "WJNT", "RTCP", "COORD", "PTH"];
-        let kept: Vec<&str> = text[m.options.0..m.options.1]
-            .split_whitespace()
-            .filter(|t| keep.iter().any(|k| starts_ic(t.as_bytes(), k)))
-            .collect();
-        let mut s = String::with_capacity(32);
-        s.push_str(&text[speed_end..m.term.0]);
-        s.push_str("CNT100");
-        if kept.is_empty() {
-            // Options dropped (if any): keep the blanks before the `;`.
-            let tail = if m.options.1 > m.options.0 { m.options.1 } else { m.term.1 };
-            s.push_str(&text[tail..=l.semicolon]);
-        } else {
-            s.push_str(&text[m.term.1..m.options.0]);
-            s.push_str(&kept.join(" "));
-            s.push_str(&text[m.options.1..=l.semicolon]);
-        }
-        s
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn split_circular(
-        &mut self,
-        fi: usize,
-        li: usize,
-        l: &TpLine,
-        m: &MotionStmt,
-        end_entry: &PosEntry,
-        end_vals: &[f64; 6],
-        start: &Isometry3<f64>,
-        via: &Isometry3<f64>,
-        end: &Isometry3<f64>,
-        segs: &[FeedSegment],
-    ) {
-        let Some(arc) = Arc3::through(start, via, end) else {
-            self.err_at(fi, l.start, "circular motion through three collinear points: it cannot be split");
-            return;
-        };
-        let Some(via_ref) = m.via else { return };
-        let PosRefKind::P(via_n) = via_ref.kind else { return };
-        let Some(via_entry) = self.a.ls[fi].entry(via_n).copied() else { return };
-        let via_vals = self.cart_values(fi, via_n).unwrap_or(*end_vals);
-        let text = self.text(fi).to_owned();
-        // Physical line split of the original C statement.
-        let first_end = text[via_ref.span.1..l.end].find('\n').map(|p| via_ref.span.1 + p);
-        let Some(first_nl) = first_end else {
-            self.err_at(fi, l.start, "circular motion written on one line: expected the end point on a continuation line");
-            return;
-        };
-        let first_line_end = if text.as_bytes().get(first_nl.wrapping_sub(1)) == Some(&b'\r') { first_nl - 1 } else { first_nl };
-        let cont_start = first_nl + 1;
-        if m.target.span.0 < cont_start {
-            self.err_at(
-                fi,
-                l.start,
-                "circular motion with its end point on the first line: expected the end point on the continuation line",
-            );
-            return;
-        }
-        let mut lines = Vec::new();
-        let mut f0 = 0.0;
-        for s in &segs[..segs.len() - 1] {
-            let mid = arc.pose_at(start, end, (f0 + s.end_fraction) / 2.0);
-            let stop = arc.pose_at(start, end, s.end_fraction);
-            let vn = self.new_p(fi);
-            let en = self.new_p(fi);
-            let ve = self.entry_copy(fi, &via_entry, vn, &xyzwpr_from_pose(&mid, Some(&via_vals)));
-            let ee = self.entry_copy(fi, end_entry, en, &xyzwpr_from_pose(&stop, Some(end_vals)));
-            self.plans[fi].new_entries.push_str(&ve);
-            self.plans[fi].new_entries.push_str(&ee);
-            let first = format!("{}P[{vn}]{}", &text[l.colon + 1..via_ref.span.0], &text[via_ref.span.1..first_line_end]);
-            let (sp, st) = self.speed_text(fi, m, s.feed);
-            let cont = format!(
-                "{}P[{en}]{}{}{}",
-                &text[cont_start..m.target.span.0],
-                &text[m.target.span.1..sp.0],
-                st,
-                self.tail_after_speed(fi, l, m, sp.1)
-            );
-            lines.push(NewLine::Double(first, cont));
-            f0 = s.end_fraction;
-        }
-        // Last sub-arc: its via in the original entry if only this statement uses it.
-        let mid = arc.pose_at(start, end, (f0 + 1.0) / 2.0);
-        let vals = xyzwpr_from_pose(&mid, Some(&via_vals));
-        let uses = self.p_use_count(fi, via_n);
-        let executions = self.executions(fi, li);
-        if uses == 1 && executions <= 1 {
-            if let PosData::Cart { fields, .. } = via_entry.data {
-                for (k, fld) in fields.iter().enumerate() {
-                    let (span, t) = self.field_edit(fi, *fld, vals[k]);
-                    self.plans[fi].edits.push(TextEdit {
-                        span: SourceSpan { file: fi, start: span.0, end: span.1, line: via_entry.line_no },
-                        text: t,
-                    });
-                }
-            }
-        } else {
-            let vn = self.new_p(fi);
-            let ve = self.entry_copy(fi, &via_entry, vn, &vals);
-            self.plans[fi].new_entries.push_str(&ve);
-            self.plans[fi].edits.push(TextEdit {
-                span: SourceSpan { file: fi, start: via_ref.span.0, end: via_ref.span.1, line: l.line_no },
-                text: format!("P[{vn}]"),
-            });
-        }
-        self.plans[fi].inserts.entry(li).or_default().extend(lines);
-        let (sp, st) = self.speed_text(fi, m, segs[segs.len() - 1].feed);
-        self.plans[fi].edits.push(TextEdit { span: SourceSpan { file: fi, start: sp.0, end: sp.1, line: l.line_no }, text: st });
-    }
-
-    fn placement(&mut self, p: &PlacementEdit, options: &NcOptions) {
-        let fname = self.files.first().map_or(String::new(), |f| f.name.clone());
-        let finite = |i: &Isometry3<f64>| {
-            i.translation.vector.iter().all(|x| x.is_finite()) && i.rotation.coords.iter().all(|x| x.is_finite())
-        };
-        if !finite(&p.old_frame) || !finite(&p.new_frame) {
-            self.errors.general_error(&fname, "placement with non-finite frames: expected finite poses");
-            return;
-        }
-        let user: BTreeMap<u32, usize> = self
-            .a
-            .motions
-            .iter()
-            .enumerate()
-            .filter_map(|(i, m)| match m.frame {
-                FrameId::Number(n) => Some((n, i)),
-                _ => None,
-            })
-            .rev()
-            .collect();
-        if user.len() > 1 {
-            let list: Vec<String> = user.keys().map(|n| n.to_string()).collect();
-            self.errors.general_error(
-                &fname,
-                format!("the program uses user frames {}: a placement edit expects one workpiece frame", list.join(", ")),
-            );
-            return;
-        }
-        // World-frame targets: transform.
-        let t = p.new_frame * p.old_frame.inverse();
-        let mut done: HashSet<(usize, u32)> = HashSet::new();
-        for (e, mo) in self.a.motions.iter().enumerate() {
-            if mo.frame != FrameId::Base {
-                continue;
-            }
-            let Some((fi, _, m)) = self.motion_stmt(e) else { continue };
-            for r in m.via.iter().chain(std::iter::once(&m.target)) {
-                let PosRefKind::P(n) = r.kind else { continue };
-                if !done.insert((fi, n)) {
-                    continue;
-                }
-                let Some(entry) = self.a.ls[fi].entry(n).copied() else { continue };
-                match entry.data {
-                    PosData::Joint { .. } => {
-                        self.err_at(
-                            fi,
-                            r.span.0,
-                            format!("P[{n}] is a joint position in the world frame: it cannot follow a new placement without inverse kinematics"),
-                        );
-                    }
-                    PosData::Cart { v, fields } => {
-                        let pose = t * pose_from_xyzwpr(&v);
-                        let nv = xyzwpr_from_pose(&pose, Some(&v));
-                        for k in 0..6 {
-                            let (span, tx) = self.field_edit(fi, fields[k], nv[k]);
-                            self.plans[fi].edits.push(TextEdit {
-                                span: SourceSpan { file: fi, start: span.0, end: span.1, line: entry.line_no },
-                                text: tx,
-                            });
-                        }
-                    }
-                }
-            }
-        }
-        let a = self.a;
-        for (fi, li, fr) in &a.omitted {
-            if *fr == FrameId::Base {
-                let at = a.ls[*fi].lines[*li].start;
-                self.err_at(*fi, at, "target from a position register in the world frame: its values are not in the program, it cannot follow the new placement");
-            }
-        }
-        let Some((&n, _)) = user.iter().next() else { return };
-        let vals = xyzwpr_from_pose(&p.new_frame, None);
-        let sets: Vec<UframeSet> = self.a.uframe_sets.iter().filter(|s| s.frame == n).copied().collect();
-        if !sets.is_empty() {
-            for s in sets {
-                match s.editable {
-                    Some(spans) => {
-                        // A frame the program defines moves with the workpiece: t * frame (equal
-                        // to the new frame when the program's frame is the old one).
-                        let text = &self.files[s.file].text;
-                        let mut defined = [0.0; 6];
-                        for (k, sp) in spans.iter().enumerate() {
-                            defined[k] = text.get(sp.0..sp.1).and_then(|v| v.trim().parse::<f64>().ok()).unwrap_or(0.0);
-                        }
-                        let moved = xyzwpr_from_pose(&(t * pose_from_xyzwpr(&defined)), Some(&defined));
-                        for (k, sp) in spans.iter().enumerate() {
-                            let dec = if k < 3 { 3 } else { 4 };
-                            self.plans[s.file].edits.push(TextEdit {
-                                span: SourceSpan { file: s.file, start: sp.0, end: sp.1, line: 0 },
-                                text: fmt_fixed(moved[k], dec, false),
-                            });
-                        }
-                    }
-                    None => {
-                        let l = self.a.ls[s.file].lines[s.line];
-                        self.err_at(
-                            s.file,
-                            l.colon + 1,
-                            format!("UFRAME[{n}] is set from PR[{}] whose values are not in the program: expected constant PR[{},1..6] assignments to re-place it", s.pr, s.pr),
-                        );
-                    }
-                }
-            }
-            return;
-        }
-        let Some(k) = options.fanuc_frame_register else {
-            self.errors.general_error(
-                &fname,
-                format!("the new placement is written as UFRAME[{n}]=PR[k]: set the Fanuc frame register option (a position register no other program uses)"),
-            );
-            return;
-        };
-        if self.a.prs_used.contains(&k) {
-            self.errors.general_error(
-                &fname,
-                format!("PR[{k}] is used by the program: expected a free position register for the frame"),
-            );
-            return;
-        }
-        let Some(&(fi, li)) = self.a.first_use.get(&n) else { return };
-        let mut lines = vec![NewLine::Single(format!("  !robomach: UFRAME[{n}] placement ;"))];
-        lines.push(NewLine::Single(format!("  PR[{k}]=LPOS-LPOS ;")));
-        for (i, v) in vals.iter().enumerate() {
-            lines.push(NewLine::Single(format!("  PR[{k},{}]={} ;", i + 1, fmt_fixed(*v, if i < 3 { 3 } else { 4 }, false))));
-        }
-        lines.push(NewLine::Single(format!("  UFRAME[{n}]=PR[{k}] ;")));
-        // Frame lines go before any split lines inserted at the same statement.
-        let list = self.plans[fi].inserts.entry(li).or_default();
-        let tail = std::mem::take(list);
-        list.extend(lines);
-        list.extend(tail);
-    }
-
-    /// All text edits: the collected ones, inserted statements, renumbering, new entries and
-    /// `LINE_COUNT`.
-    fn finish(&mut self) -> Vec<TextEdit> {
-        let mut out = Vec::new();
-        for fi in 0..self.plans.len() {
-            let plan = std::mem::take(&mut self.plans[fi]);
-            out.extend(plan.edits);
-            let f = &self.a.ls[fi];
-            let text = &self.files[fi].text;
-            let inserted: usize = plan.inserts.values().map(Vec::len).sum();
-            if inserted == 0 {
-                continue;
-            }
-            if f.numbering == Numbering::Irregular {
-                let at = f.lines.first().map_or(0, |l| l.start);
-                self.errors.error(&f.name, text, at, "the statement numbers are not 1, 2, 3, ...: lines cannot be inserted");
-                continue;
-            }
-            let numbered = f.numbering == Numbering::Sequential;
-            let le = f.line_end;
-            let mut k = 0usize;
-            for (i, l) in f.lines.iter().enumerate() {
-                let field = &text[l.start..l.colon];
-                if let Some(ins) = plan.inserts.get(&i) {
-                    let mut s = String::new();
-                    for nl in ins {
-                        k += 1;
-                        let prefix = if numbered { number_field(field, k) } else { field.to_owned() };
-                        match nl {
-                            NewLine::Single(body) => s.push_str(&format!("{prefix}:{body}{le}")),
-                            NewLine::Double(first, cont) => s.push_str(&format!("{prefix}:{first}{le}{cont}{le}")),
-                        }
-                    }
-                    out.push(TextEdit { span: SourceSpan { file: fi, start: l.start, end: l.start, line: l.line_no }, text: s });
-                }
-                k += 1;
-                if numbered && l.number != u32::try_from(k).ok() {
-                    out.push(TextEdit {
-                        span: SourceSpan { file: fi, start: l.start, end: l.colon, line: l.line_no },
-                        text: number_field(field, k),
-                    });
-                }
-            }
-            if let Some((s, e)) = f.line_count {
-                out.push(TextEdit { span: SourceSpan { file: fi, start: s, end: e, line: 0 }, text: k.to_string() });
-            }
-            if !plan.new_entries.is_empty() {
-                let at = f.end_line.map_or(text.len(), |x| x.0);
-                out.push(TextEdit { span: SourceSpan { file: fi, start: at, end: at, line: 0 }, text: plan.new_entries });
-            }
-        }
-        out
-    }
-}
-
-fn interpolate_line(a: &Isometry3<f64>, b: &Isometry3<f64>, t: f64) -> Isometry3<f64> {
-    let p = a.translation.vector.lerp(&b.translation.vector, t);
-    let q = a.rotation.try_slerp(&b.rotation, t, 1e-12).unwrap_or(a.rotation);
-    Isometry3::from_parts(Translation3::from(p), q)
-}
-
-/// The circle through a start, via and end point.
-#[derive(Debug, Clone, Copy)]
-struct Arc3 {
-    centre: Vector3<f64>,
-    normal: Vector3<f64>,
-    sweep: f64,
-}
-
-impl Arc3 {
-    fn through(a: &Isometry3<f64>, b: &Isometry3<f64>, c: &Isometry3<f64>) -> Option<Arc3> {
-        let (pa, pb, pc) = (a.translation.vector, b.translation.vector, c.translation.vector);
-        let (u, v) = (pb - pa, pc - pa);
-        let n = u.cross(&v);
-        let nn = n.norm_squared();
-        if nn < 1e-24 {
-            return None;
-        }
-        let centre = pa + (v.cross(&n) * u.norm_squared() + n.cross(&u) * v.norm_squared()) / (2.0 * nn);
-        let normal = n / nn.sqrt();
-        let x = (pa - centre).normalize();
-        let y = normal.cross(&x);
-        let d = pc - centre;
-        let mut sweep = d.dot(&y).atan2(d.dot(&x)).rem_euclid(std::f64::consts::TAU);
-        if sweep < 1e-12 {
-            sweep = std::f64::consts::TAU;
-        }
-        Some(Arc3 { centre, normal, sweep })
-    }
-
-    /// Pose at path fraction `t`: on the arc, orientation slerped from start to end.
-    fn pose_at(&self, a: &Isometry3<f64>, c: &Isometry3<f64>, t: f64) -> Isometry3<f64> {
-        let rot = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(self.normal), self.sweep * t);
-        let p = self.centre + rot * (a.translation.vector - self.centre);
-        let q = a.rotation.try_slerp(&c.rotation, t, 1e-12).unwrap_or(a.rotation);
-        Isometry3::from_parts(Translation3::from(p), q)
-    }
-}
-
-// =============================================================================================
-// Pages
-// =============================================================================================
-
-fn page(files: Vec<SourceFile>, max: usize) -> Result<Vec<SourceFile>, Diagnostics> {
-    let a = analyse(&files);
-    if !a.errors.is_empty() {
-        return Err(Diagnostics(a.errors));
-    }
-    let mut d = Diags::default();
-    if max < 3 {
-        d.general_error(
-            files.first().map_or("", |f| f.name.as_str()),
-            format!("max_lines_per_file = {max}: expected at least 3"),
-        );
-        return Err(Diagnostics(d.finish().0));
-    }
-    let names: HashSet<String> = a.ls.iter().zip(&files).map(|(f, sf)| f.name_upper(&sf.text)).collect();
-    let mut out = Vec::with_capacity(files.len());
-    for (fi, sf) in files.iter().enumerate() {
-        let f = &a.ls[fi];
-        if f.lines.len() <= max {
-            out.push(sf.clone());
-            continue;
-        }
-        match page_file(sf, f, max, &names) {
-            Ok(pages) => out.extend(pages),
-            Err((at, msg)) => match at {
-                Some(at) => d.error(&sf.name, &sf.text, at, msg),
-                None => d.general_error(&sf.name, msg),
-            },
-        }
-    }
-    if d.errors.is_empty() { Ok(out) } else { Err(Diagnostics(d.finish().0)) }
-}
-
-fn page_file(
-    sf: &SourceFile,
-    f: &LsFile,
-    max: usize,
-    names: &HashSet<String>,
-) -> Result<Vec<SourceFile>, (Option<usize>, String)> {
-    let text = &sf.text;
-    let b = text.as_bytes();
-    let le = f.line_end;
-    for (i, l) in f.lines.iter().enumerate() {
-        match l.stmt {
-            Stmt::Flow | Stmt::Label => {
-                return Err((Some(l.start), "a program with jumps or labels cannot be split into pages".into()));
-            }
-            Stmt::End if i + 1 != f.lines.len() => {
-                return Err((Some(l.start), "END before the last statement: the program cannot be split into pages".into()));
-            }
-            _ => {}
-        }
-    }
-    if f.numbering == Numbering::Irregular {
-        return Err((
-            f.lines.first().map(|l| l.start),
-            "the statement numbers are not 1, 2, 3, ...: the program cannot be split into pages".into(),
-        ));
-    }
-    let name = &text[f.prog_name.0..f.prog_name.1];
-    let prog_rest = &text[f.prog_name.1..f.prog_line.1];
-    let (mn_start, mn_next) = f.mn_line.ok_or_else(|| (None, "no /MN section".to_string()))?;
-    let header = |count: usize| -> String {
-        // /ATTR and /APPL as written, LINE_COUNT set.
-        let (hs, he) = (f.prog_line.1, mn_start);
-        match f.line_count {
-            Some((s, e)) if s >= hs && e <= he => format!("{}{count}{}", &text[hs..s], &text[e..he]),
-            _ => text[hs..he].to_owned(),
-        }
-    };
-    let mn_header = &text[mn_start..mn_next];
-    let pos_header = f.pos_line.map_or(format!("/POS{le}"), |(s, e)| text[s..e].to_owned());
-    let end_part = f.end_line.map_or(format!("/END{le}"), |(s, _)| text[s..].to_owned());
-    // Split statements into pages.
-    let mut pages: Vec<(Vec<String>, std::ops::Range<usize>)> = Vec::new();
-    let mut uframe: Option<String> = None;
-    let mut utool: Option<String> = None;
-    let mut i = 0;
-    while i < f.lines.len() {
-        let restate: Vec<String> =
-            if pages.is_empty() { Vec::new() } else { uframe.iter().chain(utool.iter()).cloned().collect() };
-        let room = max - restate.len();
-        let j = (i + room).min(f.lines.len());
-        for l in &f.lines[i..j] {
-            let body = text[l.colon + 1..=l.semicolon].to_owned();
-            match l.stmt {
-                Stmt::UframeNum(_) => uframe = Some(body),
-                Stmt::UtoolNum(_) => utool = Some(body),
-                _ => {}
-            }
-        }
-        pages.push((restate, i..j));
-        i = j;
-    }
-    let count = pages.len();
-    if count > max {
-        return Err((
-            None,
-            format!("{count} pages need {count} CALL lines in the main program, more than {max}: raise max_lines_per_file"),
-        ));
-    }
-    let (dir, ext) = split_file_name(&sf.name);
-    let mut out = Vec::with_capacity(count + 1);
-    // Main program.
-    let mut main = String::with_capacity(1024 + 32 * count);
-    main.push_str(&text[..f.prog_line.1]);
-    main.push_str(&header(count));
-    main.push_str(mn_header);
-    let field = f.lines.first().map_or("   1", |l| &text[l.start..l.colon]);
-    let mut page_names = Vec::with_capacity(count);
-    for k in 1..=count {
-        let pname = format!("{name}_{k}");
-        if names.contains(&pname.to_ascii_uppercase()) {
-            return Err((Some(f.prog_name.0), format!("page name {pname} is already a program of the set")));
-        }
-        let prefix = if f.numbering == Numbering::Sequential { number_field(field, k) } else { field.to_owned() };
-        main.push_str(&format!("{prefix}:  CALL {pname} ;{le}"));
-        page_names.push(pname);
-    }
-    main.push_str(&pos_header);
-    main.push_str(&end_part);
-    out.push(SourceFile { name: sf.name.clone(), path: sf.path.clone(), text: main });
-    for (k, (restate, range)) in pages.iter().enumerate() {
-        let pname = &page_names[k];
-        let mut s = String::with_capacity(text.len() / count + 1024);
-        s.push_str(&text[..f.prog_name.0]);
-        s.push_str(pname);
-        s.push_str(prog_rest);
-        s.push_str(&header(restate.len() + range.len()));
-        s.push_str(mn_header);
-        let mut n = 0;
-        for body in restate {
-            n += 1;
-            let prefix = if f.numbering == Numbering::Sequential { number_field(field, n) } else { field.to_owned() };
-            s.push_str(&format!("{prefix}:{body}{le}"));
-        }
-        let mut used: HashSet<u32> = HashSet::new();
-        for l in &f.lines[range.clone()] {
-            n += 1;
-            let fld = &text[l.start..l.colon];
-            if f.numbering == Numbering::Sequential {
-                s.push_str(&number_field(fld, n));
-            } else {
-                s.push_str(fld);
-            }
-            s.push_str(&text[l.colon..l.next]);
-            if !text[l.colon..l.next].ends_with('\n') {
-                s.push_str(le);
-            }
-            used.extend(p_refs(&b[l.start..l.end]));
-        }
-        s.push_str(&pos_header);
-        for e in &f.entries {
-            if used.contains(&e.n) {
-                s.push_str(&text[e.start..e.next]);
-                if !text[e.start..e.next].ends_with('\n') {
-                    s.push_str(le);
-                }
-            }
-        }
-        s.push_str(&end_part);
-        out.push(SourceFile { name: format!("{dir}{pname}{ext}"), path: None, text: s });
-    }
-    Ok(out)
-}
-
-/// Directory part (with its separator) and extension (with its dot) of a file name.
-fn split_file_name(name: &str) -> (&str, &str) {
-    let base_start = name.rfind(['/', '\\']).map_or(0, |p| p + 1);
-    let base = &name[base_start..];
-    let ext = base.rfind('.').map_or("", |p| &base[p..]);
-    (&name[..base_start], ext)
-}
-
-#[cfg(test)]
-#[allow(clippy::unwrap_used)]
-mod tests;

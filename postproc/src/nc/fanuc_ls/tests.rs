@@ -1,9 +1,13 @@
 //! Tests of the Fanuc .LS reader and writer (samples under `samples/fanuc/`).
 
+use super::read::{Numbering, analyse, decode_config, pose_from_xyzwpr, xyzwpr_from_pose};
 use super::*;
+use crate::nc::{Feed, FeedEdit, FeedSegment, FrameId, Interpolation, Motion, PlacementEdit, Target};
 use approx::assert_relative_eq;
-use nalgebra::{Matrix3, Point3};
+use nalgebra::{Isometry3, Matrix3, Point3, Translation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
+use robomach::deviation::Configuration;
+use robomach::robot::Joints;
 
 const POCKET: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../samples/fanuc/POCKET_FINISH.LS"));
 const FACE: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../samples/fanuc/FACE_WORLD.LS"));
