@@ -63,7 +63,7 @@
 //! [`Rapid::rewrite`] edits the original text only where an edit applies (rules in module
 //! `write`): feed edits declare new speeddata (`vRm1`, `vRm2`, ...) and never edit a shared
 //! declaration; splits insert `MoveL`s with inline robtargets; a new placement goes into the
-//! wobjdata's uframe (or transforms the targets in wobj0); paging (module `page`) moves long
+//! wobjdata's uframe (or transforms the targets in wobj0); paging (module `paging`) moves long
 //! PROC bodies into new modules `Name_1`, ... with PROCs `main_1`, ... called from the original
 //! PROC. The writer reads the files again quickly (declarations and routine extents only) and
 //! re-parses just the statements it edits, at the spans the program carries; a program whose
@@ -74,8 +74,8 @@
 //! below 4 GiB; statements, blocks and calls are bounded (no recursion on input nesting).
 
 pub(crate) mod lex;
-mod page;
-mod parse;
+mod paging;
+mod read;
 mod walk;
 mod write;
 
@@ -86,7 +86,7 @@ use super::{DialectKind, FrameId, NcDialect, NcOptions, NcProgram, ProgramEdits,
 use crate::diagnostics::Diagnostics;
 use nalgebra::Isometry3;
 
-pub use parse::{MAX_ERRORS, MAX_WARNINGS};
+pub use read::{MAX_ERRORS, MAX_WARNINGS};
 pub use walk::{MAX_CALL_DEPTH, MAX_MOTIONS, PREDEFINED_SPEEDS};
 
 /// ABB RAPID as an [`NcDialect`].
@@ -115,8 +115,8 @@ pub struct RapidProgram {
 
 /// Read RAPID modules (see the module documentation). All errors come back together.
 pub fn parse_rapid(files: Vec<SourceFile>) -> Result<RapidProgram, Diagnostics> {
-    let mut diags = parse::Diags::default();
-    let model = parse::parse_files(&files, &mut diags);
+    let mut diags = read::Diags::default();
+    let model = read::parse_files(&files, &mut diags);
     let walked = if diags.full() { walk::Walked::default() } else { walk::walk(&model, &files, &mut diags) };
     if !diags.errors.is_empty() {
         return Err(Diagnostics(diags.errors));
@@ -124,7 +124,7 @@ pub fn parse_rapid(files: Vec<SourceFile>) -> Result<RapidProgram, Diagnostics> 
     diags.finish_warnings();
     let mut tools = Vec::new();
     for d in &model.decls {
-        if let (parse::Value::Tool(t), None) = (&d.value, d.routine) {
+        if let (read::Value::Tool(t), None) = (&d.value, d.routine) {
             if t.robhold {
                 let text = files.get(d.file).map_or("", |f| f.text.as_str());
                 tools.push(ToolDefinition {

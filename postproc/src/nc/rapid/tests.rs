@@ -1,8 +1,8 @@
 #![allow(clippy::unwrap_used)]
 
 use super::lex;
-use super::page;
-use super::parse;
+use super::paging;
+use super::read;
 use super::*;
 use crate::nc::{Feed, Interpolation, Motion, Target};
 use approx::assert_relative_eq;
@@ -60,12 +60,12 @@ fn fast_number_path_rounds_like_the_std_parser() {
         "1E-22",
         "00012.5000",
     ] {
-        let fast = parse::fast_f64(s);
+        let fast = read::fast_f64(s);
         let std: f64 = s.parse().unwrap();
         assert_eq!(fast, Some(std), "{s}");
     }
     for s in ["1234567890123456", "1e23", "1e-23", "1e", "1e1000", "abc"] {
-        assert_eq!(parse::fast_f64(s), None, "{s}");
+        assert_eq!(read::fast_f64(s), None, "{s}");
     }
 }
 
@@ -76,7 +76,7 @@ proptest::proptest! {
         let f = frac.min(digits.len() as u32) as usize;
         let s = format!("{}.{}", &digits[..digits.len() - f], &digits[digits.len() - f..]);
         let std: f64 = s.parse().unwrap();
-        proptest::prop_assert_eq!(parse::fast_f64(&s), Some(std), "{}", s);
+        proptest::prop_assert_eq!(read::fast_f64(&s), Some(std), "{}", s);
     }
 }
 
@@ -669,7 +669,7 @@ ENDMODULE
 
 fn check_pages(original: &NcProgram, out: &[SourceFile], n: usize) -> NcProgram {
     for f in out {
-        assert!(page::line_count(&f.text) <= n, "{}: {} lines", f.name, page::line_count(&f.text));
+        assert!(paging::line_count(&f.text) <= n, "{}: {} lines", f.name, paging::line_count(&f.text));
     }
     let q = reparse(out.to_vec());
     assert_eq!(q.motions.len(), original.motions.len());
@@ -724,7 +724,7 @@ fn paging_moves_declared_targets_with_their_page_and_keeps_crlf_and_headers() {
     let q = reparse(out.clone());
     assert_eq!(q.motions[5].feed, Feed::Tcp(0.03));
     for f in &out {
-        assert!(page::line_count(&f.text) <= 120, "{}: {}", f.name, page::line_count(&f.text));
+        assert!(paging::line_count(&f.text) <= 120, "{}: {}", f.name, paging::line_count(&f.text));
         assert!(!f.text.replace("\r\n", "").contains('\n'), "CRLF kept in {}", f.name);
     }
     assert!(
@@ -1058,14 +1058,14 @@ proptest! {
             if x.kind == lex::Kind::Eof { break; }
             toks.push(x);
         }
-        let mut c = parse::SliceCursor::new(&toks, &t, t.len() as u32, 1);
-        let slow = parse::robtarget(&mut c);
-        if let Some((fast, end)) = parse::fast_robtarget(t.as_bytes(), 0) {
+        let mut c = read::SliceCursor::new(&toks, &t, t.len() as u32, 1);
+        let slow = read::robtarget(&mut c);
+        if let Some((fast, end)) = read::fast_robtarget(t.as_bytes(), 0) {
             let slow = slow.map_err(|e| e.msg);
             prop_assert_eq!(Ok(fast.clone()), slow.clone(), "{}", t);
             prop_assert_eq!(end, t.len());
             let slow = slow.unwrap();
-            let bits = |r: &parse::RobTarget| r.pose.pos.iter().chain(&r.pose.quat).chain(&r.conf).map(|x| x.to_bits()).collect::<Vec<_>>();
+            let bits = |r: &read::RobTarget| r.pose.pos.iter().chain(&r.pose.quat).chain(&r.conf).map(|x| x.to_bits()).collect::<Vec<_>>();
             prop_assert_eq!(bits(&fast), bits(&slow), "{}", t);
         }
     }

@@ -2,7 +2,7 @@
 //! parameterless PROCs inlined (recursion and depth guarded), every motion resolved to its
 //! target, speed, work object and tool.
 
-use super::parse::{
+use super::read::{
     DType, Diags, Instr, ItemKind, JointTarget, LcName, Lookup, Model, MotionStmt, Pose, RKind, RobTarget, Section, Sp,
     SpeedKind, TargetRef, Value, lower,
 };

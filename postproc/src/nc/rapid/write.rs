@@ -37,10 +37,10 @@
 //!   unless the file writes them (`100.000`); the quaternion keeps the sign of the original;
 //!   confdata and external axes are kept (the configuration may need a check after a large
 //!   re-placement).
-//! - **Paging**: see [`super::page`].
+//! - **Paging**: see [`super::paging`].
 
-use super::page;
-use super::parse::{
+use super::paging;
+use super::read::{
     Diags, Instr, LcName, Lookup, Model, MotionStmt, Pose, RobTarget, SpeedKind, TargetRef, Value, diag_at, motion_at,
     parse_files_mode, robtarget_at,
 };
@@ -797,7 +797,7 @@ pub(crate) fn rewrite(program: &NcProgram, edits: &ProgramEdits) -> Result<Vec<S
         Diagnostics(vec![Diagnostic::error(name, 0, 0, "", format!("internal writer error: {e}"))])
     })?;
     if let Some(n) = edits.max_lines_per_file {
-        out = page::paginate(out, n)?;
+        out = paging::paginate(out, n)?;
     }
     Ok(out)
 }

@@ -19,7 +19,7 @@
 //! page propagate to it, and its RETRY then retries the page call.
 
 use super::lex::{Kind, Lexer};
-use super::parse::{DType, Diags, Model, RKind, Value, lower, parse_files};
+use super::read::{DType, Diags, Model, RKind, Value, lower, parse_files};
 use crate::diagnostics::{Diagnostic, Diagnostics};
 use crate::nc::text_edit::{TextEdit, apply_edits, line_end_of};
 use crate::nc::{SourceFile, SourceSpan};
