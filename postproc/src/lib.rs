@@ -16,7 +16,6 @@ pub mod dynamic_model;
 pub mod dynamic_simulation;
 pub mod excel_export;
 pub mod excel_interchange;
-pub mod gcode;
 pub mod html_report;
 pub mod job;
 pub mod link_meshes;

@@ -1,5 +1,5 @@
 //! ISO G-code (ISO 6983 / DIN 66025, Fanuc-style) as an [`NcDialect`]: the reader of
-//! [`crate::gcode`] in its NC mode, plus a format-preserving writer.
+//! [`parse_gcode`] in its NC mode, plus a format-preserving writer.
 //!
 //! # Reading
 //! Everything the polyline reader accepts (G0-G3 with I J K or R, full circles and helices,
@@ -83,13 +83,20 @@
 //! - Edits inside a subprogram that is called more than once are errors (they would change
 //!   every call).
 
+pub(crate) mod interpret;
+
+pub use interpret::{
+    Arc, GcodeOptions, GcodeProgram, LexIssue, MAX_CHORDS_PER_ARC, MAX_ERRORS, MAX_VERTICES, MAX_WARNINGS, Plane, ReadError,
+    Span, Word, centre_from_radius, lex_line, parse_gcode, read_gcode_file,
+};
+
 use super::text_edit::{TextEdit, apply_edits, line_end_of};
 use super::{
     DialectKind, FeedEdit, FrameDefinition, FrameId, Interpolation, Motion, NcDialect, NcOptions, NcProgram, ProgramEdits,
     SourceFile, SourceSpan, Target,
 };
 use crate::diagnostics::{Diagnostic, Diagnostics, Severity};
-use crate::gcode::{Group, Motion as GMotion, NcFrame, NcMotion, NcSettings, NcSink, NcSummary, Plane, interpret_nc};
+use interpret::{Group, Motion as GMotion, NcFrame, NcMotion, NcSettings, NcSink, NcSummary, interpret_nc};
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 use std::collections::BTreeSet;
 
@@ -174,7 +181,7 @@ fn unit_axis(v: &Vector3<f64>) -> Unit<Vector3<f64>> {
 }
 
 /// Centre of a G-code arc in 3D (normal coordinate of the start).
-fn arc_centre(a: &crate::gcode::Arc) -> Vector3<f64> {
+fn arc_centre(a: &interpret::Arc) -> Vector3<f64> {
     let (pa, pb, pn) = a.plane.axes();
     let mut c = Vector3::zeros();
     c[pa] = a.centre.0;
@@ -184,7 +191,7 @@ fn arc_centre(a: &crate::gcode::Arc) -> Vector3<f64> {
 }
 
 /// Point of an arc at parameter `t` (angle fraction; radius and normal linear in it).
-fn arc_point(a: &crate::gcode::Arc, t: f64) -> Vector3<f64> {
+fn arc_point(a: &interpret::Arc, t: f64) -> Vector3<f64> {
     let (pa, pb, pn) = a.plane.axes();
     let angle = a.angle_start + a.sweep * t;
     let r = a.radius_start + (a.radius_end - a.radius_start) * t;
@@ -201,7 +208,7 @@ fn plane_normal(plane: Plane) -> Vector3<f64> {
     n
 }
 
-fn is_full_circle(a: &crate::gcode::Arc) -> bool {
+fn is_full_circle(a: &interpret::Arc) -> bool {
     a.sweep.abs() >= std::f64::consts::TAU - 1e-9
 }
 
@@ -362,7 +369,7 @@ fn detect_styles(files: &[SourceFile]) -> Styles {
     'files: for f in files {
         for line in f.text.split('\n').take(20_000) {
             let line = line.strip_suffix('\r').unwrap_or(line);
-            crate::gcode::lex_line(line, &mut words, &mut issues);
+            interpret::lex_line(line, &mut words, &mut issues);
             for (i, w) in words.iter().enumerate() {
                 let text = line.get(w.span.start + 1..w.span.end).unwrap_or("");
                 match w.letter {
@@ -604,7 +611,7 @@ struct OutGeom {
     end: Vector3<f64>,
     axis_start: Vector3<f64>,
     axis_end: Vector3<f64>,
-    arc: Option<crate::gcode::Arc>,
+    arc: Option<interpret::Arc>,
 }
 
 struct Writer<'p> {
@@ -617,7 +624,7 @@ struct Writer<'p> {
     out: Vec<TextEdit>,
     errors: Vec<Diagnostic>,
     cur: FOut,
-    pending: Option<crate::gcode::FeedWord>,
+    pending: Option<interpret::FeedWord>,
     place: Place,
     used_frames: BTreeSet<u32>,
     out_vec: Vector3<f64>,
@@ -627,7 +634,7 @@ struct Writer<'p> {
 }
 
 impl NcSink for Writer<'_> {
-    fn feed_word(&mut self, f: &crate::gcode::FeedWord) {
+    fn feed_word(&mut self, f: &interpret::FeedWord) {
         self.pending = Some(*f);
         self.cur = Some((FText::Orig(f.file, f.start, f.end), f.inch));
     }
@@ -654,7 +661,7 @@ impl NcSink for Writer<'_> {
             });
         match result {
             Ok(()) => self.flush(m.file, m.line_start, m.words_end, words, before),
-            Err(msg) if self.errors.len() < crate::gcode::MAX_ERRORS => {
+            Err(msg) if self.errors.len() < interpret::MAX_ERRORS => {
                 self.errors.push(error_at(self.files, m.file, m.line_start, format!("motion {}: {msg}", m.index)))
             }
             Err(_) => {}
@@ -756,7 +763,7 @@ impl<'p> Writer<'p> {
                 }
                 let (pa, pb, _) = a.plane.axes();
                 let c = p(&arc_centre(a));
-                let moved = crate::gcode::Arc {
+                let moved = interpret::Arc {
                     start: s,
                     end: e,
                     centre: (c[pa], c[pb]),
@@ -807,9 +814,9 @@ impl<'p> Writer<'p> {
     /// The F number for a TCP feed `v` [m/s] over `length` [m] in the block's feed mode.
     fn feed_text(&self, m: &NcMotion, v: f64, length: f64) -> Result<String, String> {
         let value = match m.feed_mode {
-            crate::gcode::FeedMode::PerMinute => v * 60.0 / unit_of(m.inch),
-            crate::gcode::FeedMode::PerRevolution => v * 60.0 / (m.spindle.unwrap_or(0.0) * unit_of(m.inch)),
-            crate::gcode::FeedMode::InverseTime => {
+            interpret::FeedMode::PerMinute => v * 60.0 / unit_of(m.inch),
+            interpret::FeedMode::PerRevolution => v * 60.0 / (m.spindle.unwrap_or(0.0) * unit_of(m.inch)),
+            interpret::FeedMode::InverseTime => {
                 if length <= 1e-15 {
                     return Err("an inverse-time (G93) feed needs a move of non-zero length".into());
                 }
@@ -824,7 +831,7 @@ impl<'p> Writer<'p> {
     }
 
     /// The original F word `f` written again on a block of motion `m`.
-    fn restore_text(&self, m: &NcMotion, f: &crate::gcode::FeedWord) -> String {
+    fn restore_text(&self, m: &NcMotion, f: &interpret::FeedWord) -> String {
         if f.inch == m.inch {
             self.text(f.file, f.start, f.end).to_owned()
         } else {
@@ -859,7 +866,7 @@ impl<'p> Writer<'p> {
         }
         let Some(fin) = m.f_in_force else { return };
         self.consume_pending(m, desired.as_deref(), replace, words);
-        if m.feed_mode == crate::gcode::FeedMode::InverseTime {
+        if m.feed_mode == interpret::FeedMode::InverseTime {
             return;
         }
         let want = match &desired {
@@ -1090,7 +1097,7 @@ impl<'p> Writer<'p> {
     fn last_segment_feed(&mut self, m: &NcMotion, last_text: String, words: &mut LineWords) -> Result<(), String> {
         let on_line = self.pending.is_some_and(|p| p.file == m.file && p.line_start == m.line_start);
         let replaced = self.consume_pending(m, Some(&last_text), on_line, words);
-        if m.feed_mode == crate::gcode::FeedMode::InverseTime && !replaced {
+        if m.feed_mode == interpret::FeedMode::InverseTime && !replaced {
             // G93 blocks carry their own F.
             return Err("internal: the G93 block has no F word of its own".into());
         }
@@ -1667,7 +1674,7 @@ mod tests {
         for m in &p.motions {
             let line = text(&p, &m.statement);
             let (mut words, mut issues) = (Vec::new(), Vec::new());
-            crate::gcode::lex_line(line, &mut words, &mut issues);
+            interpret::lex_line(line, &mut words, &mut issues);
             let get = |l: u8| words.iter().find(|w| w.letter == l).map(|w| w.value);
             if let (Some(i), Some(j), Some(k)) = (get(b'I'), get(b'J'), get(b'K'))
                 && m.interpolation == Interpolation::Linear
