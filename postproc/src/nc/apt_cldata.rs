@@ -424,7 +424,7 @@ impl<'a, 's> Reader<'a, 's> {
                         _ => (false, s),
                     };
                     let value = if digits.bytes().all(|c| c.is_ascii_digit() || c == b'.') {
-                        crate::nc::gcode_program::interpret::parse_decimal(digits).map(|v| if negative { -v } else { v })
+                        crate::nc::gcode_program::lex::parse_decimal(digits).map(|v| if negative { -v } else { v })
                     } else {
                         s.parse::<f64>().ok()
                     };

@@ -83,12 +83,14 @@
 //! - Edits inside a subprogram that is called more than once are errors (they would change
 //!   every call).
 
-pub(crate) mod interpret;
+mod interpret;
+pub(crate) mod lex;
 
 pub use interpret::{
-    Arc, GcodeOptions, GcodeProgram, LexIssue, MAX_CHORDS_PER_ARC, MAX_ERRORS, MAX_VERTICES, MAX_WARNINGS, Plane, ReadError,
-    Span, Word, centre_from_radius, lex_line, parse_gcode, read_gcode_file,
+    Arc, GcodeOptions, GcodeProgram, MAX_CHORDS_PER_ARC, MAX_ERRORS, MAX_VERTICES, MAX_WARNINGS, Plane, ReadError,
+    centre_from_radius, parse_gcode, read_gcode_file,
 };
+pub use lex::{LexIssue, Span, Word, lex_line};
 
 use super::text_edit::{TextEdit, apply_edits, line_end_of};
 use super::{
@@ -369,7 +371,7 @@ fn detect_styles(files: &[SourceFile]) -> Styles {
     'files: for f in files {
         for line in f.text.split('\n').take(20_000) {
             let line = line.strip_suffix('\r').unwrap_or(line);
-            interpret::lex_line(line, &mut words, &mut issues);
+            lex::lex_line(line, &mut words, &mut issues);
             for (i, w) in words.iter().enumerate() {
                 let text = line.get(w.span.start + 1..w.span.end).unwrap_or("");
                 match w.letter {
@@ -1674,7 +1676,7 @@ mod tests {
         for m in &p.motions {
             let line = text(&p, &m.statement);
             let (mut words, mut issues) = (Vec::new(), Vec::new());
-            interpret::lex_line(line, &mut words, &mut issues);
+            lex::lex_line(line, &mut words, &mut issues);
             let get = |l: u8| words.iter().find(|w| w.letter == l).map(|w| w.value);
             if let (Some(i), Some(j), Some(k)) = (get(b'I'), get(b'J'), get(b'K'))
                 && m.interpolation == Interpolation::Linear
