@@ -85,6 +85,7 @@
 
 mod interpret;
 pub(crate) mod lex;
+mod read;
 
 pub use interpret::{
     Arc, GcodeOptions, GcodeProgram, MAX_CHORDS_PER_ARC, MAX_ERRORS, MAX_VERTICES, MAX_WARNINGS, Plane, ReadError,
@@ -96,12 +97,13 @@ pub(crate) use tests::thread_cpu_seconds;
 
 use super::text_edit::{TextEdit, apply_edits, line_end_of};
 use super::{
-    DialectKind, FeedEdit, FrameDefinition, FrameId, Interpolation, Motion, NcDialect, NcOptions, NcProgram, ProgramEdits,
-    SourceFile, SourceSpan, Target,
+    DialectKind, FeedEdit, FrameDefinition, FrameId, NcDialect, NcOptions, NcProgram, ProgramEdits, SourceFile, SourceSpan,
+    Target,
 };
 use crate::diagnostics::{Diagnostic, Diagnostics, Severity};
 use interpret::{Group, Motion as GMotion, NcFrame, NcMotion, NcSettings, NcSink, NcSummary, interpret_nc};
-use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use read::{ParseSink, arc_centre, arc_point, is_full_circle, plane_normal, unit_axis};
 use std::collections::BTreeSet;
 
 const MM: f64 = 1e-3;
@@ -153,97 +155,6 @@ pub fn fuzz_parse(data: &[u8]) {
         assert_eq!(out.ok(), Some(files));
         // The writer itself finds nothing to change.
         assert_eq!(text_edits(&p, &ProgramEdits::default(), &options).map(|e| e.len()), Ok(0));
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// Reading
-// ---------------------------------------------------------------------------------------------
-
-#[derive(Default)]
-struct ParseSink {
-    motions: Vec<Motion>,
-    frames: Vec<FrameDefinition>,
-}
-
-impl NcSink for ParseSink {
-    fn motion(&mut self, m: &NcMotion) {
-        self.motions.push(to_motion(m));
-    }
-
-    fn frame(&mut self, f: &NcFrame) {
-        self.frames.push(FrameDefinition {
-            id: FrameId::Number(f.number),
-            pose: Isometry3::from_parts(Translation3::from(f.offset), UnitQuaternion::identity()),
-            span: SourceSpan { file: f.file, start: f.line_start, end: f.line_end, line: f.line_no },
-        });
-    }
-}
-
-fn unit_axis(v: &Vector3<f64>) -> Unit<Vector3<f64>> {
-    Unit::try_new(*v, 1e-12).unwrap_or(Vector3::z_axis())
-}
-
-/// Centre of a G-code arc in 3D (normal coordinate of the start).
-fn arc_centre(a: &interpret::Arc) -> Vector3<f64> {
-    let (pa, pb, pn) = a.plane.axes();
-    let mut c = Vector3::zeros();
-    c[pa] = a.centre.0;
-    c[pb] = a.centre.1;
-    c[pn] = a.start[pn];
-    c
-}
-
-/// Point of an arc at parameter `t` (angle fraction; radius and normal linear in it).
-fn arc_point(a: &interpret::Arc, t: f64) -> Vector3<f64> {
-    let (pa, pb, pn) = a.plane.axes();
-    let angle = a.angle_start + a.sweep * t;
-    let r = a.radius_start + (a.radius_end - a.radius_start) * t;
-    let mut p = Vector3::zeros();
-    p[pa] = a.centre.0 + r * angle.cos();
-    p[pb] = a.centre.1 + r * angle.sin();
-    p[pn] = a.start[pn] + (a.end[pn] - a.start[pn]) * t;
-    p
-}
-
-fn plane_normal(plane: Plane) -> Vector3<f64> {
-    let mut n = Vector3::zeros();
-    n[plane.axes().2] = 1.0;
-    n
-}
-
-fn is_full_circle(a: &interpret::Arc) -> bool {
-    a.sweep.abs() >= std::f64::consts::TAU - 1e-9
-}
-
-fn to_motion(m: &NcMotion) -> Motion {
-    let axis = unit_axis(&m.axis_end);
-    let interpolation = match (m.kind, &m.arc) {
-        (GMotion::Rapid, _) => Interpolation::Rapid,
-        (GMotion::Arc { .. }, Some(a)) => {
-            let (_, _, pn) = a.plane.axes();
-            if is_full_circle(a) || (a.end[pn] - a.start[pn]).abs() > 1e-12 {
-                Interpolation::Helical { centre: arc_centre(a), axis: unit_axis(&plane_normal(a.plane)), sweep: a.sweep }
-            } else {
-                Interpolation::Circular { via: Box::new(Target::ToolAxis { position: arc_point(a, 0.5), axis }) }
-            }
-        }
-        _ => Interpolation::Linear,
-    };
-    let feed_span = match m.kind {
-        GMotion::Rapid => None,
-        _ => m.f_in_force.map(|f| SourceSpan { file: f.file, start: f.start, end: f.end, line: f.line_no }),
-    };
-    let target_span = m.target_range.map(|(start, end)| SourceSpan { file: m.file, start, end, line: m.line_no });
-    Motion {
-        interpolation,
-        target: Target::ToolAxis { position: m.end, axis },
-        feed: m.feed,
-        frame: FrameId::Number(m.frame),
-        tool: m.tool.map(FrameId::Number),
-        statement: SourceSpan { file: m.file, start: m.line_start, end: m.line_end, line: m.line_no },
-        feed_span,
-        target_span,
     }
 }
 

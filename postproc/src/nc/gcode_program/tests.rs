@@ -1,7 +1,7 @@
 #![allow(clippy::unwrap_used)]
 use super::*;
-use crate::nc::{Feed, FeedSegment, InverseTimeUnit, PlacementEdit};
-use nalgebra::Rotation3;
+use crate::nc::{Feed, FeedSegment, Interpolation, InverseTimeUnit, Motion, PlacementEdit};
+use nalgebra::{Rotation3, Translation3};
 use proptest::prelude::*;
 
 const BRACKET: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../samples/gcode/bracket-finish.nc"));
