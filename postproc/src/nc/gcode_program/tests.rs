@@ -1,7 +1,8 @@
 #![allow(clippy::unwrap_used)]
+use super::write::{gap_numbers, n_text};
 use super::*;
-use crate::nc::{Feed, FeedSegment, Interpolation, InverseTimeUnit, Motion, PlacementEdit};
-use nalgebra::{Rotation3, Translation3};
+use crate::nc::{Feed, FeedEdit, FeedSegment, FrameId, Interpolation, InverseTimeUnit, Motion, PlacementEdit, SourceSpan};
+use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
 
 const BRACKET: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../samples/gcode/bracket-finish.nc"));
