@@ -1,7 +1,8 @@
 //! APT CLDATA lexer: the tokens of one statement (words, numbers, `/`, `,`) with their byte
 //! ranges, and the statement's parameter list.
 
-use super::{MAX_PARAMETERS, Reader};
+use super::MAX_PARAMETERS;
+use super::read::Reader;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum Kind {

@@ -1,6 +1,6 @@
 #![allow(clippy::unwrap_used)]
 use super::*;
-use crate::nc::{FeedSegment, PlacementEdit};
+use crate::nc::{FeedSegment, FrameId, Interpolation, Motion, PlacementEdit};
 use nalgebra::{Translation3, UnitQuaternion};
 use proptest::prelude::*;
 
