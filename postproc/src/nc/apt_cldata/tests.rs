@@ -1,7 +1,8 @@
 #![allow(clippy::unwrap_used)]
 use super::*;
-use crate::nc::{FeedSegment, FrameId, Interpolation, Motion, PlacementEdit};
-use nalgebra::{Translation3, UnitQuaternion};
+use crate::nc::gcode_program::slerp_axis;
+use crate::nc::{Feed, FeedEdit, FeedSegment, FrameId, Interpolation, Motion, PlacementEdit, SourceSpan};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
 
 const SAMPLE: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../samples/apt/bracket-5axis.cl"));
