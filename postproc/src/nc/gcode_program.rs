@@ -89,6 +89,9 @@ mod paging;
 mod read;
 mod write;
 
+#[cfg(test)]
+mod tests;
+
 pub use interpret::{
     Arc, GcodeOptions, GcodeProgram, MAX_CHORDS_PER_ARC, MAX_ERRORS, MAX_VERTICES, MAX_WARNINGS, Plane, ReadError,
     centre_from_radius, parse_gcode, read_gcode_file,
@@ -153,6 +156,3 @@ pub fn fuzz_parse(data: &[u8]) {
         assert_eq!(text_edits(&p, &ProgramEdits::default(), &options).map(|e| e.len()), Ok(0));
     }
 }
-
-#[cfg(test)]
-mod tests;
