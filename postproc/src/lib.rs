@@ -29,7 +29,6 @@
 
 pub mod cli;
 pub mod diagnostics;
-pub mod gcode;
 pub mod inputs;
 pub mod nc;
 pub mod outputs;

@@ -1,5 +1,5 @@
 //! Robot programs and CAM toolpath exports: one motion model for every dialect, plus
-//! format-preserving rewriting (style.md: toml_edit / rowan).
+//! format-preserving rewriting (as toml_edit and rowan do for TOML and syntax trees).
 //!
 //! A reader turns the source files of a program into an [`NcProgram`]: the untouched source
 //! text and the sequence of [`Motion`]s (target pose or joints, interpolation, feed in SI, frame
