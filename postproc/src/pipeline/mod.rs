@@ -19,6 +19,7 @@ pub mod interchange_export;
 pub mod link_reduction;
 pub mod modal;
 pub mod optimize;
+pub mod path_schedule;
 pub mod program_edits;
 pub mod report_maps;
 pub mod rewrite;

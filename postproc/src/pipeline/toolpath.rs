@@ -10,7 +10,7 @@ use crate::nc::motion_toolpath::{ToolpathContext, motions_to_toolpath};
 use crate::pipeline::RunError;
 use robomach::milling_forces::{CuttingConditions, force_history};
 use robomach::quasi_static::OperationForces;
-use robomach::toolpath::{ClPoint, MotionKind, resample};
+use robomach::toolpath::{ClPoint, MotionKind, PathVertex, resample};
 
 /// The toolpath of a job: CL points of the programs (all operations, in order) with their
 /// cutting models, and the joint-space rows of Excel-interchange operations.
@@ -39,7 +39,7 @@ pub fn build_toolpath(job: &Job, inputs: &JobInputs) -> Result<JobToolpath, RunE
         )));
     }
     let mut t = JobToolpath { points: Vec::new(), operations: Vec::new(), joint_series: Vec::new(), warnings: Vec::new() };
-    for (i, (op, input)) in job.operations.iter().zip(&inputs.operations).enumerate() {
+    for (i, input) in inputs.operations.iter().enumerate() {
         let program = match input {
             OperationInput::Interchange(table) => {
                 t.joint_series.push((i, table.clone()));
@@ -51,32 +51,41 @@ pub fn build_toolpath(job: &Job, inputs: &JobInputs) -> Result<JobToolpath, RunE
         t.warnings.extend(program.warnings.iter().map(|w| w.to_string()));
         let chain = robomach::kinematics::Chain::new(&job.robot);
         let ctx = ToolpathContext { chain: &chain, tcp: job.cell.tcp_frame(), part_in_base: job.cell.part_in_base() };
-        let mut vertices = motions_to_toolpath(program, &ctx, job.chord_tolerance).map_err(|e| RunError(e.to_string()))?;
-        if let Some(f) = op.feed_override {
-            for v in vertices.iter_mut().filter(|v| v.kind == MotionKind::Feed) {
-                v.feed = f;
-            }
-        }
-        let nominal_feed = vertices.iter().filter(|v| v.kind == MotionKind::Feed).map(|v| v.feed).fold(0.0, f64::max);
-        let conditions = CuttingConditions {
-            tool: job.tool.clone(),
-            material: job.material.clone(),
-            engagement: op.engagement,
-            feed_per_tooth: if nominal_feed > 0.0 {
-                nominal_feed * 60.0 / (op.spindle_rpm * job.tool.teeth as f64)
-            } else {
-                1e-4
-            },
-        };
-        conditions
-            .validate()
-            .map_err(|e| RunError(format!("{}: operation {} ({}): {e}", job.source.display(), i + 1, op.name)))?;
-        t.operations.push(Some(OperationForces {
-            history: force_history(&conditions, op.samples, op.slices),
-            spindle_rpm: op.spindle_rpm,
-            teeth: job.tool.teeth,
-        }));
-        t.points.extend(resample(&vertices, job.sample_spacing, i));
+        let vertices = motions_to_toolpath(program, &ctx, job.chord_tolerance).map_err(|e| RunError(e.to_string()))?;
+        let (forces, points) = operation_toolpath(job, i, vertices)?;
+        t.operations.push(Some(forces));
+        t.points.extend(points);
     }
     Ok(t)
+}
+
+/// One operation's part of the toolpath from its path vertices (part frame, programmed feeds):
+/// the operation's feed override applied, its cutting model (Eq. 14 force history at the feed per
+/// tooth of the largest programmed feed) and the points resampled every `sample_spacing`.
+/// `i` is the operation's index in `job.operations`.
+pub fn operation_toolpath(
+    job: &Job,
+    i: usize,
+    mut vertices: Vec<PathVertex>,
+) -> Result<(OperationForces, Vec<ClPoint>), RunError> {
+    let op = job.operations.get(i).ok_or_else(|| RunError(format!("{}: no operation {}", job.source.display(), i + 1)))?;
+    if let Some(f) = op.feed_override {
+        for v in vertices.iter_mut().filter(|v| v.kind == MotionKind::Feed) {
+            v.feed = f;
+        }
+    }
+    let nominal_feed = vertices.iter().filter(|v| v.kind == MotionKind::Feed).map(|v| v.feed).fold(0.0, f64::max);
+    let conditions = CuttingConditions {
+        tool: job.tool.clone(),
+        material: job.material.clone(),
+        engagement: op.engagement,
+        feed_per_tooth: if nominal_feed > 0.0 { nominal_feed * 60.0 / (op.spindle_rpm * job.tool.teeth as f64) } else { 1e-4 },
+    };
+    conditions.validate().map_err(|e| RunError(format!("{}: operation {} ({}): {e}", job.source.display(), i + 1, op.name)))?;
+    let forces = OperationForces {
+        history: force_history(&conditions, op.samples, op.slices),
+        spindle_rpm: op.spindle_rpm,
+        teeth: job.tool.teeth,
+    };
+    Ok((forces, resample(&vertices, job.sample_spacing, i)))
 }
