@@ -1,0 +1,49 @@
+//! # robomach-python: the `robomach._native` extension module
+//!
+//! Thin pyo3 bindings of the robomach core (`native/`): every method converts numpy arguments,
+//! releases the GIL and runs a loop of [`kernels`] (pure Rust, parallel over large batches).
+//! SI units throughout (m, rad, N, s). Built by maturin as an abi3 wheel (`plugin/pyproject.toml`);
+//! the Python package around it is `plugin/python/robomach/`.
+//!
+//! Layout: [`robot`] (`Robot`), [`errors`] (the exception hierarchy and the one mapping of Rust
+//! errors onto it), [`arrays`] (numpy argument handling), [`kernels`] (the vectorized loops).
+//! The postproc bindings (jobs, simulate, optimize, modes, frf, programs, Excel, writers) are
+//! to be added as further files of this kind, their errors through `errors::to_py_err`.
+
+pub mod arrays;
+pub mod errors;
+pub mod kernels;
+pub mod robot;
+
+use pyo3::prelude::*;
+use robomach_postproc::diagnostics::{Diagnostic, Diagnostics, Severity};
+
+/// The exception (returned, not raised) a reader's diagnostics map to: for testing the mapping from Python until
+/// the readers are bound. Each entry: `(file, line, column, line_text, message, is_error)`.
+#[pyfunction]
+fn _diagnostics_error_for_tests(py: Python<'_>, entries: Vec<(String, usize, usize, String, String, bool)>) -> PyErr {
+    let d = Diagnostics(
+        entries
+            .into_iter()
+            .map(|(file, line, column, text, message, is_error)| {
+                let severity = if is_error { Severity::Error } else { Severity::Warning };
+                Diagnostic::new(severity, &file, line, column, &text, message)
+            })
+            .collect(),
+    );
+    errors::to_py_err(py, d)
+}
+
+/// The extension module.
+#[pymodule]
+#[pyo3(name = "_native")]
+fn native_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<robot::PyRobot>()?;
+    m.add_function(wrap_pyfunction!(robot::_robot_from_json, m)?)?;
+    m.add_function(wrap_pyfunction!(_diagnostics_error_for_tests, m)?)?;
+    m.add("IK_BRANCH_LABELS", robot::branch_labels(m.py())?)?;
+    m.add("PARALLEL_MIN_POSES", kernels::PARALLEL_MIN_POSES)?;
+    errors::register(m)?;
+    Ok(())
+}
