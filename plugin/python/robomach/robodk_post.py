@@ -453,12 +453,22 @@ def optimizing_post(vendor_post: type, planner: Planner = keep_speeds_planner, *
         finally:
             self._robomach_replaying = False
 
+    def ProgSendRobot(self: Any, *args: Any, **kwargs: Any) -> Any:
+        # after ProgSave: straight to the vendor, its own addline/addlog calls included
+        self._robomach_replaying = True
+        try:
+            return vendor_post.ProgSendRobot(self, *args, **kwargs)
+        finally:
+            self._robomach_replaying = False
+
     ns: Dict[str, Any] = {
         "__init__": __init__,
         "ProgSave": ProgSave,
         "__doc__": f"{vendor_post.__name__} with robomach's speed planning (see robomach.robodk_post).",
         "__module__": getattr(vendor_post, "__module__", __name__),
     }
+    if callable(getattr(vendor_post, "ProgSendRobot", None)):
+        ns["ProgSendRobot"] = ProgSendRobot
     for m in RECORDED_METHODS:
         if callable(getattr(vendor_post, m, None)):
             ns[m] = _recorder(m)
