@@ -5,7 +5,9 @@ Times ``Robot.fk`` and ``Robot.fk_jacobian`` of the installed robomach wheel (bu
 per-pose cost on the same poses (``plugin/examples/fk_jacobian_rust.rs``, run here with
 ``cargo run --release``): the plain core loop and the binding's own batch kernels. Both single
 threaded (``RAYON_NUM_THREADS=1``) and with rayon's default threads. Prints ns/pose and the ratio
-Python / Rust kernel (goal: <= 1.5).
+Python / Rust kernel (goal: <= 1.5). Python is timed as called (a new output array per call, whose
+pages the kernel then faults in) and with ``out=`` (the arrays reused, as the Rust side reuses its
+buffers).
 
     python bench/python_overhead/fk_jacobian.py [--n 1000000] [--repeats 5]
 """
@@ -33,7 +35,14 @@ def python_timings(n, repeats, poses_file):
     tool = np.eye(4)
     tool[2, 3] = 0.3
     out = {}
-    for case, f in (("fk", lambda: robot.fk(q, tool)), ("fk_jacobian", lambda: robot.fk_jacobian(q, tool))):
+    p, j = np.empty((len(q), 4, 4)), np.empty((len(q), 6, 6))
+    cases = (
+        ("fk", lambda: robot.fk(q, tool)),
+        ("fk_jacobian", lambda: robot.fk_jacobian(q, tool)),
+        ("fk_out", lambda: robot.fk(q, tool, out=p)),
+        ("fk_jacobian_out", lambda: robot.fk_jacobian(q, tool, out=(p, j))),
+    )
+    for case, f in cases:
         f()  # warm-up (page faults of the first output allocation)
         best = min(_time(f) for _ in range(repeats))
         out[case] = best * 1e9 / len(q)
@@ -103,10 +112,11 @@ def main():
             )
             for case in ("fk", "fk_jacobian"):
                 rows.append((case, nthreads, py[case], rust[f"kernel_{case}"], rust[f"core_loop_{case}"]))
+                rows.append((case + " out=", nthreads, py[case + "_out"], rust[f"kernel_{case}"], rust[f"core_loop_{case}"]))
     print(f"robomach {robomach.__version__}, {args.n} poses, best of {args.repeats}, ns/pose")
-    print(f"{'case':<12} {'threads':>7} {'Python':>9} {'Rust kernel':>12} {'Rust loop':>10} {'Py/kernel':>10} {'Py/loop':>8}")
+    print(f"{'case':<16} {'threads':>7} {'Python':>9} {'Rust kernel':>12} {'Rust loop':>10} {'Py/kernel':>10} {'Py/loop':>8}")
     for case, threads, p, k, loop in rows:
-        print(f"{case:<12} {threads:>7} {p:>9.1f} {k:>12.1f} {loop:>10.1f} {p / k:>10.2f} {p / loop:>8.2f}")
+        print(f"{case:<16} {threads:>7} {p:>9.1f} {k:>12.1f} {loop:>10.1f} {p / k:>10.2f} {p / loop:>8.2f}")
     print("goal: Python <= 1.5 x Rust per pose")
 
 

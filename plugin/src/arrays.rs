@@ -3,7 +3,7 @@
 //! in place.
 
 use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -41,4 +41,26 @@ pub fn zeros<'py>(py: Python<'py>, batch: &[usize], record: &[usize]) -> Bound<'
     let mut dims = batch.to_vec();
     dims.extend_from_slice(record);
     PyArrayDyn::<f64>::zeros(py, dims, false)
+}
+
+/// The output array: `out` if given (a C-contiguous, writeable float64 array of exactly shape
+/// `batch + record`, filled in place: no allocation), else a new one.
+pub fn output<'py>(
+    py: Python<'py>,
+    what: &str,
+    out: Option<&Bound<'py, PyAny>>,
+    batch: &[usize],
+    record: &[usize],
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let Some(o) = out.filter(|o| !o.is_none()) else { return Ok(zeros(py, batch, record)) };
+    let a = o.cast::<PyArrayDyn<f64>>().map_err(|_| PyTypeError::new_err(format!("{what}: expected a float64 numpy array")))?;
+    let mut want = batch.to_vec();
+    want.extend_from_slice(record);
+    if a.shape() != want.as_slice() || !a.is_c_contiguous() {
+        return Err(PyValueError::new_err(format!(
+            "{what}: expected a C-contiguous float64 array of shape {want:?}, got shape {:?}",
+            a.shape()
+        )));
+    }
+    Ok(a.clone())
 }

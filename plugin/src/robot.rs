@@ -1,7 +1,7 @@
 //! `robomach.Robot`: the core's 6R robot model (`robomach::robot::Robot`) with its compiled
 //! kinematics (`Chain`) and closed-form IK solver, vectorized over numpy batches.
 
-use crate::arrays::{batch_shape, float_array, zeros};
+use crate::arrays::{batch_shape, float_array, output, zeros};
 use crate::errors::{Failure, to_py_err};
 use crate::kernels::{self, IK_BRANCHES};
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
@@ -54,16 +54,22 @@ impl PyRobot {
         })
     }
 
-    /// Run a per-pose joint kernel writing `record`-shaped results.
-    fn joint_batch<'py, F>(py: Python<'py>, q: &Bound<'py, PyAny>, record: &[usize], kernel: F) -> PyResult<F64Array<'py>>
+    /// Run a per-pose joint kernel writing `record`-shaped results (into `out` if given).
+    fn joint_batch<'py, F>(
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        out: Option<&Bound<'py, PyAny>>,
+        record: &[usize],
+        kernel: F,
+    ) -> PyResult<F64Array<'py>>
     where
         F: Fn(&[f64], &mut [f64]) + Send + Sync,
     {
         let qa = float_array(q)?;
         let batch = batch_shape("q", qa.shape(), &[NJ])?;
-        let out = zeros(py, &batch, record);
+        let out = output(py, "out", out, &batch, record)?;
         {
-            let mut w = out.readwrite();
+            let mut w = out.try_readwrite().map_err(|e| PyValueError::new_err(format!("out: {e}")))?;
             let o = w.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
             let i = slice(&qa)?;
             py.detach(|| kernel(i, o));
@@ -170,39 +176,59 @@ impl PyRobot {
 
     /// Tool poses `T_base_tool(q) = T_base_flange(q) @ tool` (Eq. 2): `q` (6,) or (N, 6) joint
     /// values [rad]; `tool` the (4, 4) flange-to-TCP transform [m] (None: the flange). Returns
-    /// (4, 4) or (N, 4, 4) homogeneous matrices, translation in m, in the robot base.
-    #[pyo3(signature = (q, tool=None))]
-    fn fk<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>, tool: Option<&Bound<'py, PyAny>>) -> PyResult<F64Array<'py>> {
+    /// (4, 4) or (N, 4, 4) homogeneous matrices, translation in m, in the robot base. `out`: an
+    /// array of that shape to fill instead of a new one (every batched method takes it).
+    #[pyo3(signature = (q, tool=None, *, out=None))]
+    fn fk<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        tool: Option<&Bound<'py, PyAny>>,
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<F64Array<'py>> {
         let tool = Self::tool(tool)?;
         let chain = &self.chain;
-        Self::joint_batch(py, q, &[4, 4], |i, o| kernels::fk(chain, &tool, i, o))
+        Self::joint_batch(py, q, out, &[4, 4], |i, o| kernels::fk(chain, &tool, i, o))
     }
 
     /// Geometric Jacobians at the tool point, (6, 6) or (N, 6, 6), in the robot base frame:
     /// rows 0-2 map joint rates to the TCP linear velocity [m/s per rad/s], rows 3-5 to the
     /// angular velocity [rad/s per rad/s]; columns are the joints, derivatives with respect to
     /// the controller values (joint signs included).
-    #[pyo3(signature = (q, tool=None))]
-    fn jacobian<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>, tool: Option<&Bound<'py, PyAny>>) -> PyResult<F64Array<'py>> {
+    #[pyo3(signature = (q, tool=None, *, out=None))]
+    fn jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        tool: Option<&Bound<'py, PyAny>>,
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<F64Array<'py>> {
         let tool = Self::tool(tool)?;
         let chain = &self.chain;
-        Self::joint_batch(py, q, &[6, 6], |i, o| kernels::jacobian(chain, &tool, i, o))
+        Self::joint_batch(py, q, out, &[6, 6], |i, o| kernels::jacobian(chain, &tool, i, o))
     }
 
-    /// `(fk(q, tool), jacobian(q, tool))` in one pass (one chain product per pose).
-    #[pyo3(signature = (q, tool=None))]
+    /// `(fk(q, tool), jacobian(q, tool))` in one pass (one chain product per pose); `out` an
+    /// optional `(poses, jacobians)` pair of arrays to fill.
+    #[pyo3(signature = (q, tool=None, *, out=None))]
     fn fk_jacobian<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
         tool: Option<&Bound<'py, PyAny>>,
+        out: Option<(Bound<'py, PyAny>, Bound<'py, PyAny>)>,
     ) -> PyResult<(F64Array<'py>, F64Array<'py>)> {
         let tool = Self::tool(tool)?;
         let qa = float_array(q)?;
         let batch = batch_shape("q", qa.shape(), &[NJ])?;
-        let (poses, jacs) = (zeros(py, &batch, &[4, 4]), zeros(py, &batch, &[6, 6]));
+        let (po, jo) = match &out {
+            Some((p, j)) => (Some(p), Some(j)),
+            None => (None, None),
+        };
+        let (poses, jacs) = (output(py, "out[0]", po, &batch, &[4, 4])?, output(py, "out[1]", jo, &batch, &[6, 6])?);
         {
-            let (mut pw, mut jw) = (poses.readwrite(), jacs.readwrite());
+            let borrow = |e: numpy::BorrowError| PyValueError::new_err(format!("out: {e}"));
+            let (mut pw, mut jw) = (poses.try_readwrite().map_err(borrow)?, jacs.try_readwrite().map_err(borrow)?);
             let err = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
             let (p, j) = (pw.as_slice_mut().map_err(err)?, jw.as_slice_mut().map_err(err)?);
             let i = slice(&qa)?;
@@ -216,16 +242,17 @@ impl PyRobot {
     /// the robot base: maps a tool wrench `[F (N); M (N m)]` to the small displacement
     /// `[dx (m); dphi (rad)]`, so the blocks are in m/N, m/(N m), rad/N and rad/(N m).
     /// `1 / C[..., i, i]` for i < 3 are the axis stiffnesses [N/m].
-    #[pyo3(signature = (q, tool=None))]
+    #[pyo3(signature = (q, tool=None, *, out=None))]
     fn compliance<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
         tool: Option<&Bound<'py, PyAny>>,
+        out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<F64Array<'py>> {
         let tool = Self::tool(tool)?;
         let (chain, k) = (&self.chain, &self.stiffness);
-        Self::joint_batch(py, q, &[6, 6], |i, o| kernels::compliance(chain, &tool, k, i, o))
+        Self::joint_batch(py, q, out, &[6, 6], |i, o| kernels::compliance(chain, &tool, k, i, o))
     }
 
     /// All closed-form IK solutions of tool poses `pose` ((4, 4) or (N, 4, 4) [m], robot base)

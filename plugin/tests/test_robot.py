@@ -144,6 +144,29 @@ def test_shapes_and_dtypes(robot):
         robot.ik(np.stack([np.eye(4), 2 * np.eye(4)]))
 
 
+def test_out_arrays_are_filled_in_place(robot):
+    q = random_q(robot, 7)
+    out = np.full((7, 4, 4), np.nan)
+    assert robot.fk(q, TOOL, out=out) is out
+    np.testing.assert_array_equal(out, robot.fk(q, TOOL))
+    c = np.empty((7, 6, 6))
+    assert robot.compliance(q, TOOL, out=c) is c
+    p, j = np.empty((7, 4, 4)), np.empty((7, 6, 6))
+    rp, rj = robot.fk_jacobian(q, TOOL, out=(p, j))
+    assert rp is p and rj is j
+    np.testing.assert_array_equal(j, robot.jacobian(q, TOOL, out=np.empty((7, 6, 6))))
+    with pytest.raises(ValueError, match="out"):
+        robot.fk(q, out=np.empty((6, 4, 4)))
+    with pytest.raises(ValueError, match="out"):
+        robot.fk(q, out=np.empty((7, 4, 4), order="F"))
+    with pytest.raises(TypeError, match="out"):
+        robot.fk(q, out=np.empty((7, 4, 4), dtype=np.float32))
+    readonly = np.empty((7, 4, 4))
+    readonly.flags.writeable = False
+    with pytest.raises(ValueError, match="out"):
+        robot.fk(q, out=readonly)
+
+
 def test_fk_jacobian_equals_separate_calls(robot):
     q = random_q(robot, 50)
     p, j = robot.fk_jacobian(q, TOOL)

@@ -115,33 +115,45 @@ class Robot:
     def max_speed(self) -> NDArray[np.float64]:
         """Maximum joint speeds [rad/s], shape (6,)."""
 
-    def fk(self, q: ArrayLike, tool: Optional[ArrayLike] = None) -> NDArray[np.float64]:
+    def fk(
+        self, q: ArrayLike, tool: Optional[ArrayLike] = None, *, out: Optional[NDArray[np.float64]] = None
+    ) -> NDArray[np.float64]:
         """Tool poses ``T_base_tool(q) = T_base_flange(q) @ tool`` (Eq. 2).
 
         ``q``: (6,) or (N, 6) joint values [rad]. Returns (4, 4) or (N, 4, 4) homogeneous
-        matrices (translation [m]) in the robot base.
+        matrices (translation [m]) in the robot base. ``out``: a C-contiguous float64 array of
+        exactly that shape to fill (and return) instead of allocating one.
         """
 
-    def jacobian(self, q: ArrayLike, tool: Optional[ArrayLike] = None) -> NDArray[np.float64]:
+    def jacobian(
+        self, q: ArrayLike, tool: Optional[ArrayLike] = None, *, out: Optional[NDArray[np.float64]] = None
+    ) -> NDArray[np.float64]:
         """Geometric Jacobians at the tool point, (6, 6) or (N, 6, 6), in the robot base frame.
 
         Rows 0-2: TCP linear velocity [m/s per rad/s]; rows 3-5: angular velocity [rad/s per
         rad/s] (linear first, then angular). Column i: ``[w_i x (p_tool - p_i); w_i]``, the
-        derivative with respect to controller value i (joint signs included).
+        derivative with respect to controller value i (joint signs included). ``out`` as in fk.
         """
 
     def fk_jacobian(
-        self, q: ArrayLike, tool: Optional[ArrayLike] = None
+        self,
+        q: ArrayLike,
+        tool: Optional[ArrayLike] = None,
+        *,
+        out: Optional[Tuple[NDArray[np.float64], NDArray[np.float64]]] = None,
     ) -> Tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``(fk(q, tool), jacobian(q, tool))`` in one pass (one chain product per pose)."""
+        """``(fk(q, tool), jacobian(q, tool))`` in one pass (one chain product per pose);
+        ``out`` an optional ``(poses, jacobians)`` pair to fill."""
 
-    def compliance(self, q: ArrayLike, tool: Optional[ArrayLike] = None) -> NDArray[np.float64]:
+    def compliance(
+        self, q: ArrayLike, tool: Optional[ArrayLike] = None, *, out: Optional[NDArray[np.float64]] = None
+    ) -> NDArray[np.float64]:
         """Cartesian compliance at the tool ``C = J K^-1 J^T`` (Eq. 10-11), (6, 6) or (N, 6, 6).
 
         Maps a tool wrench ``[F [N]; M [N m]]`` in the robot base to the small displacement
         ``[dx [m]; dphi [rad]]``: blocks in m/N, m/(N m), rad/N, rad/(N m). ``1 / C[..., i, i]``
         (i < 3) are the axis stiffnesses [N/m]; the eigenvalues of ``C[..., :3, :3]`` inverted
-        the principal stiffnesses.
+        the principal stiffnesses. ``out`` as in fk.
         """
 
     def ik(
