@@ -4,8 +4,8 @@
 //! RobomachError(Exception)        file, line, column (None when unknown), message, diagnostics
 //! ├── ModelError                  an invalid or unsupported robot model (core RobotError)
 //! └── InputFileError              a user file that cannot be used (reader Diagnostics)
-//!     ├── UrdfError               a URDF file (robomach_postproc::urdf::UrdfError)
-//!     └── JobError                a job file (robomach_postproc::job::JobError)
+//!     ├── UrdfError               a URDF file (robomach_postproc::inputs::urdf::UrdfError)
+//!     └── JobError                a job file (robomach_postproc::inputs::job::JobError)
 //! ```
 //!
 //! Every Rust error becomes a [`Failure`] (`From` impls below) and every `Failure` becomes a
@@ -120,8 +120,8 @@ impl From<Diagnostics> for Failure {
     }
 }
 
-impl From<robomach_postproc::urdf::UrdfError> for Failure {
-    fn from(e: robomach_postproc::urdf::UrdfError) -> Self {
+impl From<robomach_postproc::inputs::urdf::UrdfError> for Failure {
+    fn from(e: robomach_postproc::inputs::urdf::UrdfError) -> Self {
         Failure {
             kind: Kind::Urdf,
             text: cli_text(&e.to_string()),
@@ -134,8 +134,8 @@ impl From<robomach_postproc::urdf::UrdfError> for Failure {
     }
 }
 
-impl From<robomach_postproc::job::JobError> for Failure {
-    fn from(e: robomach_postproc::job::JobError) -> Self {
+impl From<robomach_postproc::inputs::job::JobError> for Failure {
+    fn from(e: robomach_postproc::inputs::job::JobError) -> Self {
         Failure {
             kind: Kind::Job,
             text: cli_text(&e.to_string()),

@@ -18,10 +18,10 @@ type F64Array<'py> = Bound<'py, PyArrayDyn<f64>>;
 /// `Robot.ik`'s result: joints, validity mask, branch labels.
 type IkResult<'py> = (F64Array<'py>, Bound<'py, PyArrayDyn<bool>>, Bound<'py, PyTuple>);
 
-/// The robot presets, by name (one place: the table is `robomach_postproc::job::robot_preset`,
+/// The robot presets, by name (one place: the table is `robomach_postproc::inputs::job::robot_preset`,
 /// the job files' `robot.preset`).
 fn preset(name: &str) -> Result<CoreRobot, RobotError> {
-    robomach_postproc::job::robot_preset(name)
+    robomach_postproc::inputs::job::robot_preset(name)
         .ok_or_else(|| RobotError(format!("unknown robot preset \"{name}\": expected \"gp225\"")))
 }
 
@@ -117,8 +117,8 @@ impl PyRobot {
         tip_link: Option<String>,
         damping: Option<[f64; NJ]>,
     ) -> PyResult<Self> {
-        let opts = robomach_postproc::urdf::UrdfOptions { base_link, tip_link, stiffness: Some(stiffness), damping };
-        robomach_postproc::urdf::read_urdf_file(&path, &opts).map(PyRobot::new).map_err(|e| to_py_err(py, e))
+        let opts = robomach_postproc::inputs::urdf::UrdfOptions { base_link, tip_link, stiffness: Some(stiffness), damping };
+        robomach_postproc::inputs::urdf::read_urdf_file(&path, &opts).map(PyRobot::new).map_err(|e| to_py_err(py, e))
     }
 
     /// A robot from the JSON text of `to_json()`.
