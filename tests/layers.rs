@@ -20,9 +20,7 @@ use robomach_postproc::pipeline::dynamic_simulation::{DynamicMode, simulate_dyna
 use robomach_postproc::pipeline::interchange_export::export_program;
 use robomach_postproc::pipeline::modal::{Sweep, pose_model, receptance_sweep};
 use robomach_postproc::pipeline::optimize::optimize;
-use robomach_postproc::pipeline::program_edits::{
-    CompensationEditSettings, FeedEditSettings, compensated_programs, rewrite_program, scheduled_programs,
-};
+use robomach_postproc::pipeline::program_edits::{optimized_programs, rewrite_program};
 use robomach_postproc::pipeline::report_maps::{optimization_maps, simulation_maps};
 use robomach_postproc::pipeline::rewrite::{RewriteEdits, rewrite_edits};
 use robomach_postproc::pipeline::simulate::simulate;
@@ -74,20 +72,9 @@ fn pipeline_runs_on_loaded_values_without_files() {
     assert_eq!(dynamic.points.len(), sim.points.len());
     let o = optimize(&job, &inputs, &NoProgress).unwrap();
     assert!(optimization_maps(&job, &o).is_some());
-    let scheduled =
-        scheduled_programs(&job, &inputs, &o.points, &o.ours.feed, &o.ours.cell, &FeedEditSettings::default()).unwrap();
+    let (scheduled, compensated) = optimized_programs(&job, &inputs, &o).unwrap();
     assert_eq!(scheduled.rewritten.len(), 1, "{:?}", scheduled.notes);
-    let c = o.compensation.as_ref().unwrap();
-    let compensated = compensated_programs(
-        &job,
-        &inputs,
-        &o.points,
-        &c.points,
-        &o.ours.feed,
-        &o.ours.cell,
-        &CompensationEditSettings::default(),
-    )
-    .unwrap();
+    let compensated = compensated.unwrap();
     assert_eq!(compensated.rewritten.len(), 1, "{:?}", compensated.notes);
     let export = export_program(&job, &inform, inform_input, 0).unwrap();
     assert!(export.table.len() > 10);

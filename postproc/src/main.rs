@@ -214,17 +214,19 @@ struct RewriteArgs {
 impl RewriteArgs {
     fn request(self) -> Result<cli::rewrite::RewriteRequest, String> {
         use cli::rewrite::RewriteRequest;
-        use robomach_postproc::pipeline::rewrite::NumberRange;
+        use robomach_postproc::pipeline::rewrite::{NumberRange, RewriteEdits};
         Ok(RewriteRequest {
             program: self.program,
             job: self.job,
-            feed_scale: self.feed_scale,
-            feed_mm_min: self.feed_mm_min,
-            motions: self.motions.map(|m| NumberRange::parse("--motions", &m)).transpose()?,
-            lines: self.lines.map(|l| NumberRange::parse("--lines", &l)).transpose()?,
-            placement_mm: self.placement_mm.map(|p| cli::parse_list::<3>("--placement-mm", &p)).transpose()?,
-            rotation_deg: self.rotation_deg,
-            max_lines_per_page: self.max_lines_per_page,
+            edits: RewriteEdits {
+                feed_scale: self.feed_scale,
+                feed_mm_min: self.feed_mm_min,
+                motions: self.motions.map(|m| NumberRange::parse("--motions", &m)).transpose()?,
+                lines: self.lines.map(|l| NumberRange::parse("--lines", &l)).transpose()?,
+                placement_mm: self.placement_mm.map(|p| cli::parse_list::<3>("--placement-mm", &p)).transpose()?,
+                rotation_deg: self.rotation_deg,
+                max_lines_per_page: self.max_lines_per_page,
+            },
             out: self.out,
             in_place: self.in_place,
         })

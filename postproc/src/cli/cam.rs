@@ -18,7 +18,7 @@ use crate::outputs::optimize_files::write_optimize_files;
 use crate::outputs::programs::{Destination, write_rewritten};
 use crate::outputs::simulation_files::write_simulation_files;
 use crate::pipeline::optimize::optimize;
-use crate::pipeline::program_edits::{CompensationEditSettings, FeedEditSettings, compensated_programs, scheduled_programs};
+use crate::pipeline::program_edits::optimized_programs;
 use crate::pipeline::report_maps::{optimization_maps, simulation_maps};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -85,19 +85,7 @@ fn one_program(req: &CamRequest, file: &Path, k: usize) -> Result<String, String
         OperationInput::Interchange(_) => "Excel interchange".to_string(),
     };
     let o = optimize(&job, &inputs, &Bars { enabled: req.progress })?;
-    let scheduled = scheduled_programs(&job, &inputs, &o.points, &o.ours.feed, &o.ours.cell, &FeedEditSettings::default())?;
-    let compensated = match &o.compensation {
-        Some(c) => Some(compensated_programs(
-            &job,
-            &inputs,
-            &o.points,
-            &c.points,
-            &o.ours.feed,
-            &o.ours.cell,
-            &CompensationEditSettings::default(),
-        )?),
-        None => None,
-    };
+    let (scheduled, compensated) = optimized_programs(&job, &inputs, &o)?;
     let dir = results_dir(file);
     let stem = file.file_stem().map_or_else(|| "program".to_string(), |s| s.to_string_lossy().into_owned());
     let (sim_maps, opt_maps) =

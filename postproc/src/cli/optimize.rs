@@ -8,7 +8,7 @@ use crate::inputs::load_job_inputs;
 use crate::outputs::optimize_files::write_optimize_files;
 use crate::outputs::text::before_after_text;
 use crate::pipeline::optimize::optimize;
-use crate::pipeline::program_edits::{CompensationEditSettings, FeedEditSettings, compensated_programs, scheduled_programs};
+use crate::pipeline::program_edits::optimized_programs;
 use crate::pipeline::report_maps::optimization_maps;
 use std::path::Path;
 
@@ -18,19 +18,7 @@ pub fn run(job_path: &Path, out: Option<&Path>, progress: bool) -> Result<String
     let inputs = load_job_inputs(&job)?;
     let o = optimize(&job, &inputs, &Bars { enabled: progress })?;
     let dir = output_dir(out, &job);
-    let scheduled = scheduled_programs(&job, &inputs, &o.points, &o.ours.feed, &o.ours.cell, &FeedEditSettings::default())?;
-    let compensated = match &o.compensation {
-        Some(c) => Some(compensated_programs(
-            &job,
-            &inputs,
-            &o.points,
-            &c.points,
-            &o.ours.feed,
-            &o.ours.cell,
-            &CompensationEditSettings::default(),
-        )?),
-        None => None,
-    };
+    let (scheduled, compensated) = optimized_programs(&job, &inputs, &o)?;
     let maps = if job.report { optimization_maps(&job, &o) } else { None };
     let w = write_optimize_files(&job, &inputs, &o, &scheduled, compensated.as_ref(), maps, &dir, &job_stem(job_path))?;
     let notes: String = w.notes.iter().map(|n| format!("note: {n}\n")).collect();

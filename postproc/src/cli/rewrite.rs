@@ -7,7 +7,7 @@ use crate::nc::NcOptions;
 use crate::nc::registry::read_program;
 use crate::outputs::programs::{Destination, write_rewritten};
 use crate::pipeline::program_edits::rewrite_program;
-use crate::pipeline::rewrite::{NumberRange, RewriteEdits, rewrite_edits};
+use crate::pipeline::rewrite::{RewriteEdits, rewrite_edits};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -18,39 +18,12 @@ pub struct RewriteRequest {
     pub program: PathBuf,
     /// Job file: controller settings (`[program]`), robot, table and current placement.
     pub job: Option<PathBuf>,
-    /// Multiply the feed of the selected cutting motions.
-    pub feed_scale: Option<f64>,
-    /// Set the feed of the selected cutting motions [mm/min].
-    pub feed_mm_min: Option<f64>,
-    /// Only these motions (1-based, execution order).
-    pub motions: Option<NumberRange>,
-    /// Only motions whose statement is on these lines of the main file.
-    pub lines: Option<NumberRange>,
-    /// New workpiece placement on the table [mm] (needs the job).
-    pub placement_mm: Option<[f64; 3]>,
-    /// New rotation about the table z axis [deg] (with `placement_mm`; default the job's).
-    pub rotation_deg: Option<f64>,
-    /// Page the program above this many lines per file.
-    pub max_lines_per_page: Option<usize>,
+    /// What to change.
+    pub edits: RewriteEdits,
     /// Output file or directory.
     pub out: Option<PathBuf>,
     /// Overwrite the original files (each backed up first).
     pub in_place: bool,
-}
-
-impl RewriteRequest {
-    /// The edits asked for.
-    pub fn edits(&self) -> RewriteEdits {
-        RewriteEdits {
-            feed_scale: self.feed_scale,
-            feed_mm_min: self.feed_mm_min,
-            motions: self.motions,
-            lines: self.lines,
-            placement_mm: self.placement_mm,
-            rotation_deg: self.rotation_deg,
-            max_lines_per_page: self.max_lines_per_page,
-        }
-    }
 }
 
 /// Run `robomach rewrite` (job files read with `load_job`); returns the text the CLI prints.
@@ -66,11 +39,11 @@ pub fn run(req: &RewriteRequest, load_job: &dyn Fn(&Path) -> Result<Job, String>
             ));
         }
     };
-    req.edits().validate()?;
+    req.edits.validate()?;
     let job = req.job.as_deref().map(load_job).transpose()?;
     let options = job.as_ref().map_or_else(NcOptions::default, |j| j.nc_options.clone());
     let program = read_program(&req.program, &options).map_err(|e| e.to_string())?;
-    let edits = rewrite_edits(&program, &req.program, job.as_ref(), &options, &req.edits())?;
+    let edits = rewrite_edits(&program, &req.program, job.as_ref(), &options, &req.edits)?;
     let files = rewrite_program(&program, &edits, &options).map_err(|e| e.to_string())?;
     let written = write_rewritten(&program, &files, destination)?;
     let mut t = String::new();
@@ -88,10 +61,10 @@ pub fn run(req: &RewriteRequest, load_job: &dyn Fn(&Path) -> Result<Job, String>
     if let Some(p) = &edits.placement {
         let n = p.new_frame.translation.vector * 1e3;
         let _ = writeln!(t, "  new workpiece frame in the robot base: ({:.3}, {:.3}, {:.3}) mm", n.x, n.y, n.z);
-    } else if req.placement_mm.is_some() {
+    } else if req.edits.placement_mm.is_some() {
         let _ = writeln!(t, "  placement: unchanged (the same as the job's)");
     }
-    if let Some(n) = req.max_lines_per_page {
+    if let Some(n) = req.edits.max_lines_per_page {
         let _ = writeln!(t, "  pages: at most {n} lines per file ({} files written)", files.len());
     }
     t.push_str("outputs:\n");
@@ -114,6 +87,7 @@ mod tests {
     use super::*;
     use crate::nc::motion_toolpath::{ToolpathContext, motions_to_toolpath};
     use crate::nc::{Feed, FrameId, NcProgram, Target};
+    use crate::pipeline::rewrite::NumberRange;
     use nalgebra::Vector3;
     use robomach::cell::{Cell, Placement};
     use robomach::kinematics::Chain;
@@ -217,8 +191,8 @@ mod tests {
             let req = RewriteRequest {
                 program: path.clone(),
                 job: Some(job.clone()),
-                feed_scale: Some(0.8),
                 out: Some(out.clone()),
+                edits: RewriteEdits { feed_scale: Some(0.8), ..Default::default() },
                 ..Default::default()
             };
             let text = run(&req, &load).unwrap_or_else(|e| panic!("{prog}: {e}"));
@@ -289,8 +263,8 @@ mod tests {
         let main = RewriteRequest {
             program: samples().join("inform/MAIN.JBI"),
             job: Some(job.clone()),
-            placement_mm: Some([30.0, -20.0, 20.0]),
             out: Some(dir.join("main")),
+            edits: RewriteEdits { placement_mm: Some([30.0, -20.0, 20.0]), ..Default::default() },
             ..Default::default()
         };
         assert!(run(&main, &load).unwrap_err().contains("PULSE"), "joint targets in the base cannot follow a placement");
@@ -300,8 +274,8 @@ mod tests {
             let req = RewriteRequest {
                 program: path.clone(),
                 job: Some(job.clone()),
-                placement_mm: Some([30.0, -20.0, 20.0]),
                 out: Some(out.clone()),
+                edits: RewriteEdits { placement_mm: Some([30.0, -20.0, 20.0]), ..Default::default() },
                 ..Default::default()
             };
             let text = run(&req, &load).unwrap_or_else(|e| panic!("{prog}: {e}"));
@@ -350,9 +324,12 @@ mod tests {
         let out = dir.join("lines.nc");
         let req = RewriteRequest {
             program: path.clone(),
-            feed_mm_min: Some(1200.0),
-            lines: Some(NumberRange { first: 19, last: 21 }),
             out: Some(out.clone()),
+            edits: RewriteEdits {
+                feed_mm_min: Some(1200.0),
+                lines: Some(NumberRange { first: 19, last: 21 }),
+                ..Default::default()
+            },
             ..Default::default()
         };
         run(&req, &load).unwrap();
@@ -365,9 +342,8 @@ mod tests {
         }
         let req = RewriteRequest {
             program: path.clone(),
-            feed_scale: Some(0.5),
-            motions: Some(NumberRange { first: 1, last: 2 }),
             out: Some(dir.join("none.nc")),
+            edits: RewriteEdits { feed_scale: Some(0.5), motions: Some(NumberRange { first: 1, last: 2 }), ..Default::default() },
             ..Default::default()
         };
         assert!(run(&req, &load).unwrap_err().contains("no cutting motion"), "motions 1-2 are rapids");
@@ -386,7 +362,12 @@ mod tests {
         let main = dir.join("MAIN.JBI");
         let original: Vec<String> =
             ["MAIN.JBI", "ROUGH.JBI", "FINISH.JBI"].iter().map(|f| std::fs::read_to_string(dir.join(f)).unwrap()).collect();
-        let base = RewriteRequest { program: main.clone(), job: Some(job.clone()), feed_scale: Some(0.9), ..Default::default() };
+        let base = RewriteRequest {
+            program: main.clone(),
+            job: Some(job.clone()),
+            edits: RewriteEdits { feed_scale: Some(0.9), ..Default::default() },
+            ..Default::default()
+        };
         assert!(run(&base, &load).unwrap_err().contains("--in-place"), "no destination");
         let onto = RewriteRequest { out: Some(dir.clone()), ..base.clone() };
         assert!(run(&onto, &load).unwrap_err().contains("--in-place"), "-o onto the program's own directory");
@@ -407,8 +388,12 @@ mod tests {
         let dir = scratch("pages");
         let path = samples().join("fanuc/POCKET_FINISH.LS");
         let out = dir.join("pages");
-        let req =
-            RewriteRequest { program: path.clone(), max_lines_per_page: Some(40), out: Some(out.clone()), ..Default::default() };
+        let req = RewriteRequest {
+            program: path.clone(),
+            out: Some(out.clone()),
+            edits: RewriteEdits { max_lines_per_page: Some(40), ..Default::default() },
+            ..Default::default()
+        };
         let t = run(&req, &load).unwrap();
         let before = read_program(&path, &NcOptions::default()).unwrap();
         let after = read_program(&out.join("POCKET_FINISH.LS"), &NcOptions::default()).unwrap();

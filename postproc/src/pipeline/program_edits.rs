@@ -28,6 +28,7 @@ use crate::nc::{
     CorrectedSegment, DialectKind, FeedEdit, FeedSegment, NcDialect, NcOptions, NcProgram, PlacementEdit, ProgramEdits,
     SourceFile, TargetCorrection,
 };
+use crate::pipeline::optimize::Optimization;
 use robomach::cell::Cell;
 use robomach::toolpath::{ClPoint, MotionKind, resample};
 use std::collections::BTreeMap;
@@ -479,6 +480,31 @@ pub fn compensated_programs(
     }
     let deltas: Vec<nalgebra::Vector3<f64>> = commanded.iter().zip(points).map(|(c, p)| c.position - p.position).collect();
     plan_programs(job, inputs, points, feeds, Some(&deltas), cell, &FeedEditSettings::default(), settings)
+}
+
+/// The programs of an optimization's robomach plan with the default edit settings: scheduled
+/// (its feeds and placement, [`scheduled_programs`]) and, when the job compensates, compensated
+/// ([`compensated_programs`]).
+pub fn optimized_programs(
+    job: &Job,
+    inputs: &JobInputs,
+    o: &Optimization,
+) -> Result<(PlanPrograms, Option<PlanPrograms>), String> {
+    let (points, plan) = (&o.points, &o.ours);
+    let scheduled = scheduled_programs(job, inputs, points, &plan.feed, &plan.cell, &FeedEditSettings::default())?;
+    let compensated = match &o.compensation {
+        Some(c) => Some(compensated_programs(
+            job,
+            inputs,
+            points,
+            &c.points,
+            &plan.feed,
+            &plan.cell,
+            &CompensationEditSettings::default(),
+        )?),
+        None => None,
+    };
+    Ok((scheduled, compensated))
 }
 
 #[allow(clippy::too_many_arguments)]
