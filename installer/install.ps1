@@ -12,7 +12,8 @@ tree and installs them:
                       `PYTHON -m venv` if it does not exist), the CLI into DIR\Scripts\robomach.exe.
   -RobodkPosts DIR    also copy the RoboDK adapter (Robomach_Optimizing.py) into RoboDK's Posts
                       folder DIR (e.g. C:\RoboDK\Posts).
-  -Sprutcam DIR       also copy the SprutCAM adapter files into DIR.
+  -Sprutcam DIR       also copy the SprutCAM X hook (installer\sprutcam\RobomachPostRunner.cs and
+                      its README.md) into DIR, the folder of your SprutCAM post.
   -Profile NAME       cargo profile of both builds: release (default) or dev.
   -Python PY          the interpreter for the venv, pip and the wheel (default: py -3, else python).
   -Manifest FILE      where the manifest is written/read (default: DIR\share\robomach\install-manifest.txt).
@@ -180,7 +181,9 @@ with zipfile.ZipFile(sys.argv[1]) as z:
 print(h.hexdigest())
 '@
 $WheelHash = (& $Python -c $hashScript $Wheel).Trim()
-$AdapterFiles = @((Join-Path $Root "plugin\adapters\robodk\Robomach_Optimizing.py")) + @(Get-ChildItem -LiteralPath (Join-Path $Root "plugin\adapters\sprutcam") -File | Sort-Object Name | ForEach-Object { $_.FullName })
+# The SprutCAM X hook (see installer\sprutcam\README.md): what -Sprutcam copies.
+$SprutcamFiles = @((Join-Path $Root "installer\sprutcam\RobomachPostRunner.cs"), (Join-Path $Root "installer\sprutcam\README.md"))
+$AdapterFiles = @((Join-Path $Root "plugin\adapters\robodk\Robomach_Optimizing.py")) + $SprutcamFiles
 $AdaptersHash = (($AdapterFiles | ForEach-Object { FileSha $_ }) -join "")
 $Artifacts = "cli=$(FileSha $CliBuilt) wheel=$WheelHash adapters=$AdaptersHash"
 $Options = "prefix=$Prefix venv=$Venv robodk-posts=$RobodkPosts sprutcam=$Sprutcam python=$PyVersion"
@@ -240,8 +243,9 @@ if ($RobodkPosts -ne "" -and (Test-Path -LiteralPath (Join-Path $RobodkPosts "Ro
     Die "$(Join-Path $RobodkPosts 'Robomach_Optimizing.py') exists and is not listed in a robomach manifest; move it away first"
 }
 if ($Sprutcam -ne "") {
-    foreach ($f in Get-ChildItem -LiteralPath (Join-Path $Root "plugin\adapters\sprutcam") -File) {
-        if (Test-Path -LiteralPath (Join-Path $Sprutcam $f.Name)) { Die "$(Join-Path $Sprutcam $f.Name) exists and is not listed in a robomach manifest; move it away first" }
+    foreach ($f in $SprutcamFiles) {
+        $name = Split-Path -Leaf $f
+        if (Test-Path -LiteralPath (Join-Path $Sprutcam $name)) { Die "$(Join-Path $Sprutcam $name) exists and is not listed in a robomach manifest; move it away first" }
     }
 }
 
@@ -268,7 +272,7 @@ if ($RobodkPosts -ne "") {
 }
 if ($Sprutcam -ne "") {
     New-Item -ItemType Directory -Force -Path $Sprutcam | Out-Null
-    Copy-Item -Path (Join-Path $Root "plugin\adapters\sprutcam\*") -Destination $Sprutcam
+    foreach ($f in $SprutcamFiles) { Copy-Item -LiteralPath $f -Destination $Sprutcam }
 }
 New-Item -ItemType Directory -Force -Path (Split-Path -Parent $Manifest) | Out-Null
 

@@ -16,7 +16,8 @@ source tree and installs them:
                        `PYTHON -m venv` if it does not exist), the CLI into DIR/bin/robomach.
   --robodk-posts DIR   also copy the RoboDK adapter (Robomach_Optimizing.py, a post that wraps a
                        vendor post of that folder) into RoboDK's Posts folder DIR.
-  --sprutcam DIR       also copy the SprutCAM adapter files into DIR.
+  --sprutcam DIR       also copy the SprutCAM X hook (installer/sprutcam/RobomachPostRunner.cs and
+                       its README.md) into DIR, the folder of your SprutCAM post.
   --profile NAME       cargo profile of both builds: release (default) or dev (faster to build).
   --python PY          the interpreter for the venv, pip and the wheel (default: python3).
   --manifest FILE      where the manifest is written/read (default: DIR/share/robomach/
@@ -40,6 +41,8 @@ die() { echo "install.sh: error: $*" >&2; exit 1; }
 note() { echo "install.sh: $*"; }
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+# The SprutCAM X hook (see installer/sprutcam/README.md): what --sprutcam copies.
+SPRUTCAM_FILES=("$ROOT/installer/sprutcam/RobomachPostRunner.cs" "$ROOT/installer/sprutcam/README.md")
 PREFIX="" VENV="" POSTS="" SPRUTCAM="" PROFILE="release" PYTHON="${PYTHON:-python3}" MANIFEST="" UNINSTALL=0
 
 abspath() { # absolute path of a file or directory that may not exist yet
@@ -162,7 +165,7 @@ with zipfile.ZipFile(sys.argv[1]) as z:
 print(h.hexdigest())
 PY
 )"
-ADAPTERS_HASH="$(cat "$ROOT/plugin/adapters/robodk/Robomach_Optimizing.py" "$ROOT"/plugin/adapters/sprutcam/* | (sha256sum 2>/dev/null || shasum -a 256) | cut -d' ' -f1)"
+ADAPTERS_HASH="$(cat "$ROOT/plugin/adapters/robodk/Robomach_Optimizing.py" "${SPRUTCAM_FILES[@]}" | (sha256sum 2>/dev/null || shasum -a 256) | cut -d' ' -f1)"
 ARTIFACTS="cli=$(sha "$CLI_BUILT") wheel=$WHEEL_HASH adapters=$ADAPTERS_HASH"
 OPTIONS="prefix=$PREFIX venv=$VENV robodk-posts=$POSTS sprutcam=$SPRUTCAM python=$PY_VERSION"
 
@@ -185,7 +188,7 @@ ours() { [ -f "$MANIFEST" ] && awk -v p="$1" '$1 == "file" { sub(/^file [^ ]+ /,
 conflict() { [ -e "$1" ] && ! ours "$1" && die "$1 exists and is not listed in a robomach manifest; move it away first"; return 0; }
 [ -z "$POSTS" ] || conflict "$POSTS/Robomach_Optimizing.py"
 if [ -n "$SPRUTCAM" ]; then
-    for f in "$ROOT"/plugin/adapters/sprutcam/*; do conflict "$SPRUTCAM/$(basename "$f")"; done
+    for f in "${SPRUTCAM_FILES[@]}"; do conflict "$SPRUTCAM/$(basename "$f")"; done
 fi
 
 if [ -f "$MANIFEST" ]; then
@@ -249,7 +252,7 @@ if [ -n "$POSTS" ]; then
 fi
 if [ -n "$SPRUTCAM" ]; then
     mkdir -p -- "$SPRUTCAM"
-    cp -- "$ROOT"/plugin/adapters/sprutcam/* "$SPRUTCAM/"
+    cp -- "${SPRUTCAM_FILES[@]}" "$SPRUTCAM/"
 fi
 mkdir -p -- "$(dirname "$MANIFEST")"
 

@@ -1,4 +1,4 @@
-"""installer/install.sh into a temporary venv and prefix: CLI, import, RoboDK post, idempotence, uninstall.
+"""installer/install.sh into a temporary venv and prefix: CLI, import, RoboDK post, SprutCAM hook, idempotence, uninstall.
 
 Uses --profile dev (the builds `make test` has already made) and the interpreter running the
 tests, so that nothing is rebuilt.
@@ -61,6 +61,11 @@ def test_venv_install_idempotent_and_uninstall(tmp_path):
     assert manifest.is_file()
     listed = [ln.split(" ", 2)[2] for ln in manifest.read_text().splitlines() if ln.startswith("file ")]
     assert str(venv / "bin" / "robomach") in listed and str(posts / "Robomach_Optimizing.py") in listed
+    # --sprutcam: the real SprutCAM X hook and its README, byte for byte
+    for name in ("RobomachPostRunner.cs", "README.md"):
+        assert str(sprut / name) in listed
+        assert (sprut / name).read_bytes() == (REPO / "installer" / "sprutcam" / name).read_bytes()
+    assert sorted(p.name for p in sprut.iterdir()) == ["README.md", "RobomachPostRunner.cs"]
     assert str(posts / "Vendor_Test.py") not in listed and str(posts / "notes.txt") not in listed
     assert len(listed) == len(set(listed))
 
@@ -102,6 +107,7 @@ def test_venv_install_idempotent_and_uninstall(tmp_path):
     user_file.write_text("keep me\n")
     run_install("--venv", str(venv), "--uninstall")
     assert user_file.read_text() == "keep me\n"
+    assert not (sprut / "RobomachPostRunner.cs").exists() and not sprut.exists()
     user_file.unlink()
     venv.rmdir()  # nothing else is left of the venv
     assert snapshot(tmp_path, dir_mtimes=False) == before
