@@ -1,7 +1,8 @@
 //! The Python exception hierarchy and the one mapping of Rust errors onto it.
 //!
 //! ```text
-//! RobomachError(Exception)        file, line, column (None when unknown), message, diagnostics
+//! RobomachError(Exception)        file, line, column (None when unknown), message, diagnostics;
+//! │                               raised itself for a failed step (pipeline, writer)
 //! ├── ModelError                  an invalid or unsupported robot model (core RobotError)
 //! └── InputFileError              a user file that cannot be used (reader Diagnostics)
 //!     ├── UrdfError               a URDF file (robomach_postproc::inputs::urdf::UrdfError)
@@ -52,6 +53,9 @@ pub enum Kind {
     Urdf,
     /// `JobError`.
     Job,
+    /// [`RobomachError`] itself: a failed step that is not about one input file (the pipeline's
+    /// and the writers' `String` errors; see [`Failure::other`]).
+    Other,
 }
 
 /// A Rust error on its way to Python: class, CLI text and place.
@@ -78,6 +82,15 @@ pub struct Failure {
 /// (mirrors `postproc/src/main.rs`).
 pub fn cli_text(display: &str) -> String {
     if display.contains(": error:") { display.to_owned() } else { format!("error: {display}") }
+}
+
+impl Failure {
+    /// A [`Kind::Other`] failure from the message a pipeline step or writer returned (what the
+    /// CLI prints after `error: `), optionally naming the file it is about.
+    pub fn other(message: impl Into<String>, file: Option<String>) -> Self {
+        let message = message.into();
+        Failure { kind: Kind::Other, text: cli_text(&message), message, file, line: None, column: None, diagnostics: Vec::new() }
+    }
 }
 
 fn positive(v: usize) -> Option<usize> {
@@ -156,6 +169,7 @@ pub fn to_py_err(py: Python<'_>, f: impl Into<Failure>) -> PyErr {
         Kind::InputFile => InputFileError::new_err(f.text.clone()),
         Kind::Urdf => UrdfError::new_err(f.text.clone()),
         Kind::Job => JobError::new_err(f.text.clone()),
+        Kind::Other => RobomachError::new_err(f.text.clone()),
     };
     if let Err(e) = set_attributes(py, &err, &f) {
         return e;
@@ -169,8 +183,15 @@ fn set_attributes(py: Python<'_>, err: &PyErr, f: &Failure) -> PyResult<()> {
     v.setattr("line", f.line)?;
     v.setattr("column", f.column)?;
     v.setattr("message", f.message.clone())?;
+    v.setattr("diagnostics", diagnostic_list(py, &f.diagnostics)?)?;
+    Ok(())
+}
+
+/// Reader diagnostics as Python dicts: file, line, column (None when unknown), severity
+/// ("error" / "warning"), message, line_text (the `diagnostics` attribute, program warnings).
+pub fn diagnostic_list<'py>(py: Python<'py>, diagnostics: &[Diagnostic]) -> PyResult<Bound<'py, PyList>> {
     let list = PyList::empty(py);
-    for d in &f.diagnostics {
+    for d in diagnostics {
         let item = PyDict::new(py);
         item.set_item("file", &d.file)?;
         item.set_item("line", positive(d.line))?;
@@ -180,8 +201,7 @@ fn set_attributes(py: Python<'_>, err: &PyErr, f: &Failure) -> PyResult<()> {
         item.set_item("line_text", &d.line_text)?;
         list.append(item)?;
     }
-    v.setattr("diagnostics", list)?;
-    Ok(())
+    Ok(list)
 }
 
 /// Register the exception classes in the module, with class-level defaults (so that an

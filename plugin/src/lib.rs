@@ -7,12 +7,18 @@
 //!
 //! Layout: [`robot`] (`Robot`), [`errors`] (the exception hierarchy and the one mapping of Rust
 //! errors onto it), [`arrays`] (numpy argument handling), [`kernels`] (the vectorized loops).
-//! The postproc bindings (jobs, simulate, optimize, modes, frf, programs, Excel, writers) are
-//! to be added as further files of this kind, their errors through `errors::to_py_err`.
+//! The postproc bindings, each calling the functions the matching `robomach` command calls:
+//! [`programs`] (`read_program`, `Program`: read, rewrite, write), [`interchange`] (the Excel
+//! interchange), [`analysis`] (`stiffness_map`, `modes`, `frf`), [`planner`] (`plan_speeds`,
+//! the RoboDK adapter's feed schedule). Their errors go through `errors::to_py_err`.
 
+pub mod analysis;
 pub mod arrays;
 pub mod errors;
+pub mod interchange;
 pub mod kernels;
+pub mod planner;
+pub mod programs;
 pub mod robot;
 
 use pyo3::prelude::*;
@@ -42,6 +48,14 @@ fn native_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<robot::PyRobot>()?;
     m.add_function(wrap_pyfunction!(robot::_robot_from_json, m)?)?;
     m.add_function(wrap_pyfunction!(_diagnostics_error_for_tests, m)?)?;
+    m.add_class::<programs::PyProgram>()?;
+    m.add_function(wrap_pyfunction!(programs::read_program, m)?)?;
+    m.add_function(wrap_pyfunction!(interchange::read_interchange, m)?)?;
+    m.add_function(wrap_pyfunction!(interchange::write_interchange, m)?)?;
+    m.add_function(wrap_pyfunction!(analysis::stiffness_map, m)?)?;
+    m.add_function(wrap_pyfunction!(analysis::modes, m)?)?;
+    m.add_function(wrap_pyfunction!(analysis::frf, m)?)?;
+    m.add_function(wrap_pyfunction!(planner::plan_speeds, m)?)?;
     m.add("IK_BRANCH_LABELS", robot::branch_labels(m.py())?)?;
     m.add("PARALLEL_MIN_POSES", kernels::PARALLEL_MIN_POSES)?;
     errors::register(m)?;

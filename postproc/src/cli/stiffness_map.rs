@@ -6,12 +6,42 @@ use crate::cli::{load_job, outputs_text, parse_list};
 use crate::outputs::stiffness_map_tables::{write_map_csv, write_map_workbook};
 use crate::pipeline::stiffness::{StiffnessMapRun, stiffness_map_run};
 use nalgebra::Vector3;
+use robomach::cell::Cell;
+use robomach::quasi_static::PathSettings;
 use robomach::robot::{Joints, Robot};
 use robomach::stiffness_map::{MapGrid, MapStatus};
 use std::path::Path;
 
+/// Robot, cell (table, placement, TCP) and path settings (limit margin, home pose) of a map:
+/// `job`'s, else the GP225 demo cell with the home pose (0, 30, 0, 0, -60, 0) deg.
+pub fn map_inputs(job: Option<&Path>) -> Result<(Robot, Cell, PathSettings), String> {
+    Ok(match job {
+        Some(p) => {
+            let j = load_job(p)?;
+            (j.robot, j.cell, j.path)
+        }
+        None => {
+            let cell = Cell::default_demo();
+            let home = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
+            (Robot::gp225(), cell, PathSettings { home, ..Default::default() })
+        }
+    })
+}
+
+/// The grid of the box `b` = (xmin, xmax, ymin, ymax, zmin, zmax) [mm] (table frame) every
+/// `spacing_mm` [mm], checked.
+pub fn map_grid(b: &[f64; 6], spacing_mm: f64) -> Result<MapGrid, String> {
+    let grid = MapGrid {
+        min: Vector3::new(b[0], b[2], b[4]) * 1e-3,
+        max: Vector3::new(b[1], b[3], b[5]) * 1e-3,
+        spacing: spacing_mm * 1e-3,
+    };
+    grid.validate().map_err(|e| format!("--box-mm/--spacing-mm: {e}"))?;
+    Ok(grid)
+}
+
 /// The map of `box_mm` ("xmin,xmax,ymin,ymax,zmin,zmax", table frame) every `spacing_mm`; robot,
-/// cell and TCP from `job`, else the GP225 demo cell; written into `out`.
+/// cell and TCP from `job`, else the GP225 demo cell ([`map_inputs`]); written into `out`.
 pub fn run(
     job: Option<&Path>,
     box_mm: &str,
@@ -20,24 +50,8 @@ pub fn run(
     out: &Path,
     progress: bool,
 ) -> Result<String, String> {
-    let (robot, cell, path) = match job {
-        Some(p) => {
-            let j = load_job(p)?;
-            (j.robot, j.cell, j.path)
-        }
-        None => {
-            let cell = robomach::cell::Cell::default_demo();
-            let home = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
-            (Robot::gp225(), cell, robomach::quasi_static::PathSettings { home, ..Default::default() })
-        }
-    };
-    let b = parse_list::<6>("--box-mm", box_mm)?;
-    let grid = MapGrid {
-        min: Vector3::new(b[0], b[2], b[4]) * 1e-3,
-        max: Vector3::new(b[1], b[3], b[5]) * 1e-3,
-        spacing: spacing_mm * 1e-3,
-    };
-    grid.validate().map_err(|e| format!("--box-mm/--spacing-mm: {e}"))?;
+    let (robot, cell, path) = map_inputs(job)?;
+    let grid = map_grid(&parse_list::<6>("--box-mm", box_mm)?, spacing_mm)?;
     let StiffnessMapRun { points, seconds } =
         stiffness_map_run(&robot, &cell, &path, &grid, best_spin, &Bars { enabled: progress })?;
     std::fs::create_dir_all(out).map_err(|e| format!("{}: cannot create the output directory: {e}", out.display()))?;

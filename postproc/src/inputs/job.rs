@@ -818,7 +818,9 @@ impl Job {
     }
 }
 
-fn nc_options(p: &ProgramSpec, chord_tolerance: f64) -> Result<crate::nc::NcOptions, String> {
+/// The controller settings of a `[program]` table and the arc chord tolerance [m] (the job's
+/// `[path] chord_tolerance_mm`); errors name the key.
+pub fn nc_options(p: &ProgramSpec, chord_tolerance: f64) -> Result<crate::nc::NcOptions, String> {
     use crate::nc::{InformSpeedUnit, InverseTimeUnit, NcOptions};
     let inform_speed_unit = match p.inform_speed_unit.as_deref().unwrap_or("mm/s") {
         "mm/s" => InformSpeedUnit::MillimetresPerSecond,

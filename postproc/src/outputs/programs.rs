@@ -38,7 +38,9 @@ pub struct WrittenFile {
     pub changed: bool,
 }
 
-fn file_name_of(f: &SourceFile) -> String {
+/// The name a file of a rewritten program is written under in an output directory: its path's
+/// file name, else that of its name.
+pub fn file_name_of(f: &SourceFile) -> String {
     f.path
         .as_ref()
         .and_then(|p| p.file_name())

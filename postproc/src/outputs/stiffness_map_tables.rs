@@ -8,7 +8,8 @@ use rust_xlsxwriter::{Format, Workbook, XlsxError};
 use std::io::Write;
 use std::path::Path;
 
-fn status_str(s: MapStatus) -> &'static str {
+/// The status word of a map point as written ("ok", "out_of_limits", "unreachable").
+pub fn status_str(s: MapStatus) -> &'static str {
     match s {
         MapStatus::Ok => "ok",
         MapStatus::OutOfLimits => "out_of_limits",
