@@ -2,7 +2,16 @@
 
 The core is Rust (``robomach._native``); this package re-exports it and adds the CAM-chain
 adapters (:mod:`robomach.robodk_post`). SI units throughout: m, rad, N, s (the RoboDK adapter
-speaks RoboDK's mm and deg).
+and :func:`plan_speeds` speak RoboDK's mm and deg).
+
+- :class:`Robot`: kinematics, Jacobians, compliance, IK (vectorized over numpy batches);
+- :func:`read_program` -> :class:`Program`: robot and NC programs of every dialect, rewritten
+  offline (:meth:`Program.rewrite`, :meth:`Program.write`: ``robomach rewrite``);
+- :func:`read_interchange`, :func:`write_interchange`: the Excel interchange workbook;
+- :func:`stiffness_map`, :func:`modes`, :func:`frf`: ``robomach stiffness-map``, ``modes``,
+  ``frf`` as arrays;
+- :func:`plan_speeds`: the Digital-Model feed schedule of a recorded path (the RoboDK planner,
+  :func:`robomach.robodk_post.digital_model_planner`).
 
 >>> import numpy as np, robomach
 >>> robot = robomach.Robot.preset("gp225")
@@ -18,10 +27,18 @@ from ._native import (
     InputFileError,
     JobError,
     ModelError,
+    Program,
     Robot,
     RobomachError,
     UrdfError,
     __version__,
+    frf,
+    modes,
+    plan_speeds,
+    read_interchange,
+    read_program,
+    stiffness_map,
+    write_interchange,
 )
 
 __all__ = [
@@ -30,8 +47,16 @@ __all__ = [
     "InputFileError",
     "JobError",
     "ModelError",
+    "Program",
     "Robot",
     "RobomachError",
     "UrdfError",
     "__version__",
+    "frf",
+    "modes",
+    "plan_speeds",
+    "read_interchange",
+    "read_program",
+    "stiffness_map",
+    "write_interchange",
 ]

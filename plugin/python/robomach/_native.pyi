@@ -8,10 +8,15 @@ batches of at least ``PARALLEL_MIN_POSES`` poses.
 """
 
 from os import PathLike
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+#: A file path: ``str`` or any ``os.PathLike`` (an object with ``__fspath__``, e.g. a job object).
+StrPath = Union[str, "PathLike[str]"]
+#: A 1-based inclusive range of motions or lines: ``"A-B"``, one number, or ``(first, last)``.
+NumberRange = Union[str, int, Tuple[int, int]]
 
 __version__: str
 
@@ -23,7 +28,8 @@ IK_BRANCH_LABELS: Tuple[str, ...]
 PARALLEL_MIN_POSES: int
 
 class RobomachError(Exception):
-    """Base of every robomach error.
+    """Base of every robomach error; raised itself for a failed step that is not about one input
+    file (a pipeline stage, a writer, a rewrite that selects nothing).
 
     ``str(e)`` is exactly what the ``robomach`` CLI prints on stderr for the same error
     (``error: ...``, or the reader's own ``file:line:col: error: ...`` blocks).
@@ -178,3 +184,204 @@ def _robot_from_json(text: str) -> Robot:
 def _diagnostics_error_for_tests(entries: List[Tuple[str, int, int, str, str, bool]]) -> RobomachError:
     """Tests only: the exception reader diagnostics ``(file, line, column, line_text, message,
     is_error)`` map to (returned, not raised)."""
+
+
+# ---- programs (robomach rewrite) -------------------------------------------------------------
+
+class Program:
+    """A robot or NC program read from disk with the files it calls (``read_program``).
+
+    The motion model of every dialect (INFORM, KRL, RAPID, Fanuc LS, ISO G-code, APT CLDATA):
+    per motion its interpolation, target and programmed speed. Immutable: :meth:`rewrite`
+    returns new texts, :meth:`write` writes them (``robomach rewrite``).
+    """
+
+    @property
+    def dialect(self) -> str:
+        """"Inform", "Krl", "Rapid", "FanucLs", "Gcode" or "AptCldata" (as the CLI prints it)."""
+    @property
+    def path(self) -> str:
+        """The main file as given to ``read_program``."""
+    @property
+    def files(self) -> List[Tuple[str, Optional[str]]]:
+        """The source files, main file first: ``(name, path)`` (``name`` as in diagnostics)."""
+    @property
+    def texts(self) -> List[str]:
+        """The exact text of each source file (order of ``files``)."""
+    @property
+    def motion_count(self) -> int:
+        """Number of motions M (called programs inlined in call order); also ``len(program)``."""
+    @property
+    def warnings(self) -> List[Dict[str, Any]]:
+        """The reader's warnings, dicts like ``RobomachError.diagnostics``."""
+    @property
+    def kinds(self) -> NDArray[np.str_]:
+        """(M,) interpolation: "rapid", "joint", "linear", "circular", "spline", "helical"."""
+    @property
+    def positions(self) -> NDArray[np.float64]:
+        """(M, 3) tool-tip targets [m] in each motion's frame (user / work-object frame; the
+        part frame for CAM exports); NaN rows for joint targets."""
+    @property
+    def tool_axes(self) -> NDArray[np.float64]:
+        """(M, 3) unit tool axes (from the tip toward the spindle: minus the tool frame's z) in
+        each motion's frame; NaN rows for joint targets."""
+    @property
+    def joints(self) -> NDArray[np.float64]:
+        """(M, 6) joint targets [rad] (controller values); NaN rows for Cartesian targets."""
+    @property
+    def feeds(self) -> NDArray[np.float64]:
+        """(M,) programmed TCP speeds [m/s]; NaN where the speed is not a TCP speed (rapid,
+        joint-speed fraction, inverse time, duration)."""
+    @property
+    def lines(self) -> NDArray[np.int64]:
+        """(M,) 1-based line of each motion's statement in its file."""
+    @property
+    def file_indices(self) -> NDArray[np.int64]:
+        """(M,) index into ``files`` of each motion's statement."""
+    def __len__(self) -> int: ...
+    def rewrite(
+        self,
+        feed_scale: Optional[float] = None,
+        feed_mm_min: Optional[float] = None,
+        motions: Optional[NumberRange] = None,
+        lines: Optional[NumberRange] = None,
+        placement_mm: Optional[Tuple[float, float, float]] = None,
+        rotation_deg: Optional[float] = None,
+        max_lines_per_page: Optional[int] = None,
+        job: Optional[StrPath] = None,
+    ) -> List[Tuple[str, str]]:
+        """Offline edits (``robomach rewrite``): ``(file name, text)`` for every file of the
+        result (names without directory; new pages included).
+
+        ``feed_scale`` multiplies, or ``feed_mm_min`` [mm/min] sets, the feed of the selected
+        cutting motions (``motions``: 1-based execution order; ``lines``: lines of the main
+        file). ``placement_mm`` (x, y, z) [mm] on the table and ``rotation_deg`` [deg] about its
+        z axis re-place the workpiece (written as the dialect's frame; needs ``job``).
+        ``max_lines_per_page`` pages the program. ``job``: a job file: robot, cell and
+        ``[program]`` controller settings (the program is read again with them if it was read
+        with others). Every other byte is kept. ValueError for options that do not go together,
+        InputFileError / RobomachError as the CLI reports them.
+        """
+    def write(
+        self, rewritten: Sequence[Tuple[str, str]], out: Optional[StrPath] = None, in_place: bool = False
+    ) -> List[Tuple[str, bool, Optional[str]]]:
+        """Write ``rewritten`` (from :meth:`rewrite`) with the CLI's policy, atomically.
+
+        ``out``: a file (for a one-file result) or a directory (created if missing; files keep
+        their names); never one of the program's own files. ``in_place=True``: over the
+        originals, each backed up first (``<file>.bak``, ``.bak.1``, ...), only changed files.
+        Returns ``(path, changed, backup)`` per file written.
+        """
+
+def read_program(path: StrPath, options: Union[None, StrPath, Mapping[str, Any]] = None) -> Program:
+    """Read the program at ``path`` (dialect by extension: .JBI, .src, .mod/.modx/.prg, .LS,
+    .nc/.ngc/.tap/..., .cl/.cls/.apt; called files are read beside it).
+
+    ``options``: the controller settings the text does not say: None (the documented
+    defaults), a job file (its ``[program]`` settings), or a dict of the job file's
+    ``[program]`` keys (``inform_speed_unit`` "mm/s"/"cm/min", ``inform_pulses_per_degree``
+    (6 numbers), ``fanuc_frame_register``, ``g93`` "per-minute"/"per-second",
+    ``default_units`` "mm"/"inch") plus ``chord_tolerance_mm`` [mm]. A syntax error raises
+    InputFileError with ``file``, ``line``, ``column`` (``str(e)``: the CLI's message).
+    """
+
+# ---- Excel interchange -----------------------------------------------------------------------
+
+def read_interchange(path: StrPath, joint_names: Optional[Sequence[str]] = None) -> Dict[str, NDArray[np.float64]]:
+    """Read an Excel interchange workbook (sheet ``process``): ``{"time": (N,) [s], "joints":
+    (N, 6) [rad], "force": (N, 3) [N]}`` (the cutting force on the tool, robot base).
+    ``joint_names`` are recognised as joint headers besides the defaults (S..T, q1.., A1..,
+    J1..). InputFileError naming the sheet and cell (e.g. ``process!C7``)."""
+
+def write_interchange(
+    path: StrPath, time: ArrayLike, joints: ArrayLike, force: ArrayLike, joint_names: Optional[Sequence[str]] = None
+) -> None:
+    """Write an Excel interchange workbook (atomically): ``time`` (N,) [s] non-decreasing,
+    ``joints`` (N, 6) [rad] (written in degrees), ``force`` (N, 3) [N]; headers ``time [s]``,
+    ``<name> [deg]`` for ``joint_names`` (default S, L, U, R, B, T), ``Fx [N]``... ValueError for
+    bad data."""
+
+# ---- stiffness, modes, FRF -------------------------------------------------------------------
+
+def stiffness_map(
+    job_path: Optional[StrPath] = None,
+    box_mm: Tuple[float, float, float, float, float, float] = (-500, 500, -500, 500, 0, 500),
+    spacing_mm: float = 100,
+    best_spin: Optional[int] = None,
+) -> Dict[str, Any]:
+    """The Eq. 15 stiffness map (``robomach stiffness-map``) of the box ``(xmin, xmax, ymin,
+    ymax, zmin, zmax)`` [mm] in the table frame every ``spacing_mm`` [mm]; robot, cell and path
+    settings of the job file ``job_path`` (default: the GP225 demo cell); ``best_spin``: the
+    best of that many rotations about the tool axis per point.
+
+    Returns ``points`` (P, 3) [m] table frame (x fastest, then y, then z), ``points_base``
+    (P, 3) [m] robot base, ``stiffness`` (P, 3) [N/m] (K_x, K_y, K_z; NaN unless ok),
+    ``status`` (P,) str ("ok", "out_of_limits", "unreachable"), ``q`` (P, 6) [rad], ``spin``
+    (P,) [rad], ``counts`` (nx, ny, nz), ``seconds``. Runs with the GIL released.
+    """
+
+def modes(
+    job_path: Optional[StrPath] = None,
+    q_deg: Sequence[float] = (0, 30, 0, 0, -60, 0),
+    links: Optional[str] = None,
+    drives: Optional[str] = None,
+    bandwidth_hz: Optional[float] = None,
+    link_modes: Optional[int] = None,
+) -> Dict[str, Any]:
+    """Natural frequencies and mode shapes (Eq. 7, ``robomach modes``) at the controller joint
+    values ``q_deg`` [deg].
+
+    The model: robot, tool and ``[dynamics]`` of the job file ``job_path`` (default: the GP225
+    preset, tool 300 mm), with ``links`` ("rigid" / "flexible"), ``drives`` ("brakes" /
+    "computed-torque"), ``bandwidth_hz`` [Hz] and ``link_modes`` replacing its keys. Returns
+    ``frequencies_hz`` (n,) [Hz], ``damping_ratios`` (n,) [-], ``tool_shapes`` (n, 3) [m per
+    unit modal amplitude] (robot base), ``compliance_share`` (n,) [-] (share of the static tool
+    compliance), ``shapes`` (n, n) (mass-normalised columns), ``coordinates`` (n names),
+    ``description`` (lines). GIL released.
+    """
+
+def frf(
+    job_path: Optional[StrPath] = None,
+    q_deg: Sequence[float] = (0, 30, 0, 0, -60, 0),
+    links: Optional[str] = None,
+    drives: Optional[str] = None,
+    bandwidth_hz: Optional[float] = None,
+    link_modes: Optional[int] = None,
+    f_min_hz: float = 1.0,
+    f_max_hz: float = 200.0,
+    points: int = 400,
+    log: bool = False,
+) -> Tuple[NDArray[np.float64], NDArray[np.complex128]]:
+    """The 3x3 tool-point receptance (``robomach frf``) of the model of :func:`modes` at
+    ``points`` frequencies from ``f_min_hz`` to ``f_max_hz`` [Hz] (logarithmic with ``log``).
+    Returns ``(f, H)``: ``f`` (F,) [Hz], ``H`` (F, 3, 3) complex [m/N], ``H[k, i, j]`` the
+    displacement along base axis i per unit force along base axis j. GIL released."""
+
+# ---- the RoboDK planner ----------------------------------------------------------------------
+
+def plan_speeds(
+    moves: Sequence[Tuple[ArrayLike, float, bool]],
+    frame_mm: ArrayLike,
+    settings: Optional[StrPath] = None,
+    program_dir: Optional[StrPath] = None,
+) -> Dict[str, Any]:
+    """The Digital-Model feed schedule of a path given move by move (RoboDK units).
+
+    ``moves``: ``(pose, speed_mms, cutting)`` per move in program order: ``pose`` the (4, 4)
+    tool pose [mm] in the reference frame (z from the spindle toward the tip, as RoboDK's
+    targets; x fixes the spin), ``speed_mms`` the programmed speed [mm/s] (ignored unless
+    cutting), ``cutting`` True for linear / circular moves. ``frame_mm``: the (4, 4) pose [mm]
+    of the reference frame in the robot base; it becomes the cell's table (the workpiece at its
+    origin). Robot, tool, material, cutting conditions and tolerance: ``settings`` (a
+    robomach.toml), else ``robomach.toml`` in ``program_dir`` or one folder up, else the
+    documented defaults (as ``robomach cam``).
+
+    Returns ``speeds_mms`` (M,) [mm/s] (each cutting move at the smallest scheduled feed of its
+    points; NaN for non-cutting moves), ``at_minimum_feed`` (M,) bool (the tool's minimum feed
+    binds), ``before`` / ``after`` (deviation summaries with the programmed / scheduled speeds:
+    ``points``, ``cutting_points``, ``ok``, ``near_singularity``, ``out_of_limits``,
+    ``unreachable``, ``above_tolerance``, ``max_deviation_mm``, ``mean_deviation_mm``,
+    ``max_abs_base_mm``, ``max_abs_part_mm``, ``sle_max_abs_mm``), ``process_time_s``
+    (programmed, scheduled) [s], ``tolerance_mm``, ``settings`` (where they came from),
+    ``notes``. GIL released.
+    """

@@ -22,9 +22,10 @@ writes the program files. :func:`optimizing_post` wraps such a vendor class:
 So with a planner that keeps every speed (:func:`keep_speeds_planner`) the vendor writes exactly
 the program it writes unwrapped.
 
-The Digital-Model planner (robomach's feed-rate schedule) is bound later; any callable with the
-:class:`Planner` signature works. :func:`scale_speeds_planner_for_tests` is a trivial planner for
-tests only.
+:func:`digital_model_planner` is robomach's planner: the Digital-Model feed schedule of the
+recorded path (:func:`robomach.plan_speeds`, the schedule ``robomach cam`` writes), with the
+cell, tool, material and tolerance of a ``robomach.toml``. Any callable with the :class:`Planner`
+signature works too; :func:`scale_speeds_planner_for_tests` is a trivial planner for tests only.
 
 Units: RoboDK's (mm, deg, mm/s, deg/s, mm/s^2, ms).
 """
@@ -33,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from typing import Any, Callable, Dict, List, Optional, Protocol, Sequence, Tuple, Union
 
 import numpy as np
@@ -46,6 +48,8 @@ __all__ = [
     "ProgramInfo",
     "optimizing_post",
     "keep_speeds_planner",
+    "digital_model_planner",
+    "DigitalModelPlanner",
     "scale_speeds_planner_for_tests",
     "pose_to_numpy",
     "numpy_to_pose",
@@ -373,6 +377,78 @@ def replay_calls(calls: Sequence[Call], moves: Sequence[Move], plan: Plan) -> Li
 def keep_speeds_planner(moves: Sequence[Move], program: ProgramInfo) -> Plan:
     """A planner that changes nothing (the wrapped post writes what the vendor post writes)."""
     return Plan(speeds_mms=[None] * len(moves))
+
+
+class DigitalModelPlanner:
+    """robomach's planner (a :class:`Planner`): the Digital-Model feed schedule of the recorded path.
+
+    The moves with a Cartesian target go to :func:`robomach.plan_speeds` in program order, their
+    poses in the reference frame in force (all of them must share one; no ``setFrame``: the
+    robot base): ``MoveL`` as one cutting move, ``MoveC`` as two cutting moves (its via point,
+    then its end point, both at the speed in force) whose smaller scheduled speed is the
+    ``MoveC``'s (a controller runs one speed per arc), ``MoveJ`` as a non-cutting move (a
+    ``MoveJ`` without a pose is left out). The reference frame becomes the cell's table, so the
+    path is where RoboDK has it; robot, tool, material, cutting conditions and tolerance come
+    from ``settings`` (a ``robomach.toml``), else the ``robomach.toml`` in the program folder
+    (``ProgSave``'s ``folder``) or the folder above, else robomach's documented defaults (the
+    GP225 demo cell, an R390 D16 tool in Al 7075-T6). The RoboDK tool (``setTool``) is not
+    used: the settings' tool is the one cutting.
+
+    Returns a :class:`Plan` with the scheduled speed [mm/s] of every ``MoveL`` / ``MoveC`` and
+    ``None`` for the joint moves. ``last_result`` keeps the full answer of the last call (the
+    per-move speeds, the deviation summaries before and after, the process times; see
+    :func:`robomach.plan_speeds`). A program with fewer than two Cartesian moves or no cutting
+    move is left as it is.
+    """
+
+    def __init__(self, settings: Union[None, str, "os.PathLike[str]"] = None) -> None:
+        #: The settings file given (None: looked up beside the program, else the defaults).
+        self.settings = None if settings is None else os.fspath(settings)
+        #: The dict :func:`robomach.plan_speeds` returned at the last call (None before any).
+        self.last_result: Optional[Dict[str, Any]] = None
+
+    def __call__(self, moves: Sequence[Move], program: ProgramInfo) -> Plan:
+        from ._native import plan_speeds  # the extension module (not needed by the recorder)
+
+        frames = [m.frame for m in moves if m.pose is not None or m.via_pose is not None]
+        frame = next((f for f in frames if f is not None), None)
+        frame = np.eye(4) if frame is None else frame
+        for f in frames:
+            if not np.array_equal(np.eye(4) if f is None else f, frame):
+                raise ValueError("digital_model_planner: the moves are in different reference frames: expected one")
+        entries: List[Tuple[np.ndarray, float, bool]] = []
+        owner: List[int] = []  # the move each entry belongs to
+        for m in moves:
+            if m.pose is None:
+                continue
+            cutting = m.kind in ("MoveL", "MoveC")
+            if cutting and m.speed_mms is None:
+                raise ValueError(f"digital_model_planner: move {m.index} ({m.kind}) comes before any setSpeed: expected a speed")
+            speed = float(m.speed_mms) if cutting and m.speed_mms is not None else 0.0
+            if m.kind == "MoveC" and m.via_pose is not None:
+                entries.append((m.via_pose, speed, True))
+                owner.append(m.index)
+            entries.append((m.pose, speed, cutting))
+            owner.append(m.index)
+        if len(entries) < 2 or not any(c for _, _, c in entries):
+            self.last_result = None
+            return Plan(speeds_mms=[None] * len(moves))
+        result = plan_speeds(entries, frame, settings=self.settings, program_dir=program.folder or None)
+        self.last_result = result
+        speeds: List[Optional[float]] = [None] * len(moves)
+        for k, v in zip(owner, result["speeds_mms"]):
+            if moves[k].kind == "MoveJ" or not math.isfinite(v):
+                continue
+            speeds[k] = float(v) if speeds[k] is None else min(speeds[k], float(v))
+        return Plan(speeds_mms=speeds)
+
+
+def digital_model_planner(settings: Union[None, str, "os.PathLike[str]"] = None) -> DigitalModelPlanner:
+    """robomach's Digital-Model planner for :func:`optimizing_post` (see :class:`DigitalModelPlanner`).
+
+    ``settings``: a ``robomach.toml`` (default: the one beside the program, else the defaults).
+    """
+    return DigitalModelPlanner(settings)
 
 
 def scale_speeds_planner_for_tests(factor: float) -> Planner:
