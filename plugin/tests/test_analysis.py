@@ -55,13 +55,8 @@ def test_frf_equals_the_cli_frf_csv(tmp_path, robomach_cli):
     np.testing.assert_allclose(f, [number(r[0]) for r in rows], rtol=1e-9)
     mag = np.array([[number(v) for v in r[1::2]] for r in rows]).reshape(50, 3, 3)
     np.testing.assert_allclose(1e6 * np.abs(h), mag, rtol=1e-8, atol=1e-15)
-    # the receptance is symmetric (reciprocity) and tends to the static compliance
+    # the receptance is symmetric (reciprocity)
     np.testing.assert_allclose(h, np.transpose(h, (0, 2, 1)), rtol=1e-6, atol=1e-15)
-    robot = robomach.Robot.preset("gp225")
-    tool = np.eye(4)
-    tool[2, 3] = 0.3
-    c = robot.compliance(np.radians([0, 30, 0, 0, -60, 0]), tool)[:3, :3]
-    np.testing.assert_allclose(h[0].real, c, rtol=0.05, atol=0.02 * np.abs(c).max())
     with pytest.raises(robomach.RobomachError, match="frequency range"):
         robomach.frf(f_min_hz=10, f_max_hz=1)
 

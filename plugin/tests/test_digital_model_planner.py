@@ -76,28 +76,45 @@ def test_plan_speeds_directly():
         robomach.plan_speeds([(np.eye(4), 1.0, True)], np.eye(4))
 
 
-def test_wrapped_vendor_post_writes_the_vendor_program_with_the_schedule(tmp_path):
+@pytest.mark.parametrize("tolerance_mm", [None, 0.2])
+def test_wrapped_vendor_post_writes_the_vendor_program_with_the_schedule(tmp_path, tolerance_mm):
+    """None: the documented defaults (0.1 mm: the straight cut runs at the tool's minimum feed);
+    0.2 mm: a robomach.toml beside the program, the schedule slows down where the arm is soft."""
+    folder = tmp_path / "wrapped"
+    folder.mkdir()
+    if tolerance_mm is not None:
+        (folder / "robomach.toml").write_text(SETTINGS.format(tol=tolerance_mm))
     _, expected = program(vendor.RobotPost, tmp_path / "vendor")
     planner = digital_model_planner()
-    post, got = program(optimizing_post(vendor.RobotPost, planner), tmp_path / "wrapped")
+    post, got = program(optimizing_post(vendor.RobotPost, planner), folder)
     # the vendor's own program except the scheduled speed lines
     strip = lambda lines: [ln for ln in lines if not ln.startswith(SPEED)]  # noqa: E731
     assert strip(got) == strip(expected)
     assert speeds_at_moves(expected) == [None] + [PROGRAMMED] * 4
     plan = post.last_plan.speeds_mms
     assert plan[0] is None and all(v > 0 for v in plan[1:])
-    # the speeds written are those of plan_speeds called directly (within the post's 0.01 um/s
+    # the speeds written are those of plan_speeds called directly (within the post's 0.01 mm/s
     # resolution): no higher than the schedule needs
-    r = direct(program_dir=str(tmp_path / "wrapped"))
+    r = direct(program_dir=str(folder))
     np.testing.assert_allclose(plan[1:], r["speeds_mms"][1:], rtol=1e-12)
     written = speeds_at_moves(got)
     assert written[0] is None
     np.testing.assert_allclose(written[1:], r["speeds_mms"][1:], atol=0.006)
     assert np.all(np.array(written[1:]) <= r["speeds_mms"][1:] + 0.005)
     assert planner.last_result is not None and planner.last_result["after"] == r["after"]
+    if tolerance_mm is None:
+        # the programmed 33 mm/s is out of tolerance: the schedule slows down as far as it may
+        assert r["after"]["max_deviation_mm"] < r["before"]["max_deviation_mm"]
+        assert r["at_minimum_feed"][1:].all() and np.allclose(plan[1:], plan[1]) and plan[1] < PROGRAMMED
+    else:
+        # in tolerance after the schedule (faster than programmed where it may), slower toward
+        # the soft end of the cut
+        assert not r["at_minimum_feed"].any()
+        assert r["after"]["max_deviation_mm"] <= tolerance_mm * 1.01
+        assert plan[4] < plan[1]
     # re-planned at the scheduled speeds the path is no worse than the schedule predicted
-    again = direct(speeds=r["speeds_mms"][1:])
-    assert again["before"]["above_tolerance"] <= r["after"]["above_tolerance"] or r["at_minimum_feed"].any()
+    again = direct(program_dir=str(folder), speeds=r["speeds_mms"][1:])
+    assert again["before"]["above_tolerance"] <= r["after"]["above_tolerance"]
 
 
 SETTINGS = """title = "a tight tolerance"
@@ -122,29 +139,28 @@ spindle_rpm = 11000
 
 
 def test_a_tighter_tolerance_in_the_settings_makes_the_speeds_drop(tmp_path):
-    _, _ = program(optimizing_post(vendor.RobotPost, digital_model_planner()), tmp_path / "default")
-    base = direct()["speeds_mms"][1:]
-    loose = direct(program_dir=str(tmp_path / "default"))["speeds_mms"][1:]
-    np.testing.assert_allclose(loose, base)
+    loose_dir, tight_dir = tmp_path / "loose", tmp_path / "tight"
+    for d, tol in ((loose_dir, 0.2), (tight_dir, 0.005)):
+        d.mkdir()
+        (d / "robomach.toml").write_text(SETTINGS.format(tol=tol))
+    post, _ = program(optimizing_post(vendor.RobotPost, digital_model_planner()), loose_dir)
+    loose = np.array(post.last_plan.speeds_mms[1:])
     # robomach.toml beside the program: found by the planner without being named
-    folder = tmp_path / "tight"
-    folder.mkdir()
-    (folder / "robomach.toml").write_text(SETTINGS.format(tol=0.005))
     planner = digital_model_planner()
-    post, got = program(optimizing_post(vendor.RobotPost, planner), folder)
+    post, _ = program(optimizing_post(vendor.RobotPost, planner), tight_dir)
     tight = np.array(post.last_plan.speeds_mms[1:])
-    assert str(folder / "robomach.toml") in planner.last_result["settings"]
+    assert str(tight_dir / "robomach.toml") in planner.last_result["settings"]
     assert planner.last_result["tolerance_mm"] == pytest.approx(0.005)
-    assert np.all(tight > 0) and np.all(tight <= base + 1e-9) and np.any(tight < 0.9 * base)
-    # the same file given explicitly, from anywhere
-    explicit = digital_model_planner(settings=folder / "robomach.toml")
+    assert np.all(tight > 0) and np.all(tight <= loose + 1e-9) and np.all(tight < 0.5 * loose)
+    # the same file given explicitly, for a program written anywhere
+    explicit = digital_model_planner(settings=tight_dir / "robomach.toml")
     post2, _ = program(optimizing_post(vendor.RobotPost, explicit), tmp_path / "elsewhere")
     np.testing.assert_allclose(post2.last_plan.speeds_mms[1:], tight)
     # a settings file with an error names the file
-    (folder / "robomach.toml").write_text(SETTINGS.format(tol=-1))
+    (tight_dir / "robomach.toml").write_text(SETTINGS.format(tol=-1))
     with pytest.raises(robomach.JobError) as e:
-        program(optimizing_post(vendor.RobotPost, digital_model_planner()), folder)
-    assert e.value.file == str(folder / "robomach.toml")
+        program(optimizing_post(vendor.RobotPost, digital_model_planner()), tight_dir)
+    assert e.value.file == str(tight_dir / "robomach.toml")
 
 
 def test_arcs_take_the_smaller_speed_of_their_two_points_and_joint_moves_keep_theirs(tmp_path):

@@ -34,8 +34,8 @@ def test_joint_names(tmp_path):
     path = tmp_path / "named.xlsx"
     names = ["base", "shoulder", "elbow", "wrist1", "wrist2", "wrist3"]
     robomach.write_interchange(str(path), time, joints, force, joint_names=names)
-    with pytest.raises(robomach.InputFileError):
-        robomach.read_interchange(path)  # the default names do not match these headers
+    # the headers are the names; six angle columns are the joints either way
+    np.testing.assert_allclose(robomach.read_interchange(path)["joints"], joints, rtol=1e-14, atol=1e-14)
     np.testing.assert_allclose(robomach.read_interchange(path, joint_names=names)["joints"], joints, rtol=1e-14, atol=1e-14)
     with pytest.raises(ValueError, match="6 names"):
         robomach.write_interchange(path, time, joints, force, joint_names=["a"])

@@ -41,7 +41,7 @@ def test_feed_scale_rewrite_is_byte_identical_to_the_cli(rel, dialect, tmp_path,
     assert sorted(p.name for p in (tmp_path / "py").iterdir()) == sorted(p.name for p in out.iterdir())
     for path, changed, backup in written:
         assert backup is None
-        assert open(path, "rb").read() == (out / path.split("/")[-1]).read_bytes()
+        assert open(path, "rb").read() == (out / path.name).read_bytes()
     assert any(changed for _, changed, _ in written)
 
 
@@ -141,8 +141,8 @@ def test_motion_and_line_ranges_and_fixed_feed(tmp_path, robomach_cli):
 def test_paging_is_the_cli_output(tmp_path, robomach_cli):
     src = relative(SAMPLES / "gcode/bracket-finish.nc")
     out = tmp_path / "cli"
-    robomach_cli("rewrite", src, "--max-lines-per-page", "40", "-o", out)
-    files = robomach.read_program(SAMPLES / "gcode/bracket-finish.nc").rewrite(max_lines_per_page=40)
+    robomach_cli("rewrite", src, "--max-lines-per-page", "16", "-o", out)
+    files = robomach.read_program(SAMPLES / "gcode/bracket-finish.nc").rewrite(max_lines_per_page=16)
     assert len(files) > 1
     assert sorted(n for n, _ in files) == sorted(p.name for p in out.iterdir())
     for name, text in files:
@@ -165,9 +165,9 @@ def test_write_policy(tmp_path):
     assert src.read_bytes() == original
     written = p.write(files, in_place=True)
     # only the changed file is written, after its backup
-    assert [(path, changed) for path, changed, _ in written] == [(str(src), True)]
+    assert [(path, changed) for path, changed, _ in written] == [(src, True)]
     backup = written[0][2]
-    assert backup == str(src) + ".bak" and open(backup, "rb").read() == original
-    assert src.read_text() == dict(files)["POCKET_MILL.src"]
+    assert str(backup) == str(src) + ".bak" and backup.read_bytes() == original
+    assert src.read_bytes() == dict(files)["POCKET_MILL.src"].encode()
     again = robomach.read_program(src).rewrite(feed_scale=1.0)
     assert robomach.read_program(src).write(again, in_place=True) == []  # nothing changed

@@ -8,6 +8,7 @@ batches of at least ``PARALLEL_MIN_POSES`` poses.
 """
 
 from os import PathLike
+from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -200,10 +201,10 @@ class Program:
     def dialect(self) -> str:
         """"Inform", "Krl", "Rapid", "FanucLs", "Gcode" or "AptCldata" (as the CLI prints it)."""
     @property
-    def path(self) -> str:
+    def path(self) -> Path:
         """The main file as given to ``read_program``."""
     @property
-    def files(self) -> List[Tuple[str, Optional[str]]]:
+    def files(self) -> List[Tuple[str, Optional[Path]]]:
         """The source files, main file first: ``(name, path)`` (``name`` as in diagnostics)."""
     @property
     def texts(self) -> List[str]:
@@ -264,7 +265,7 @@ class Program:
         """
     def write(
         self, rewritten: Sequence[Tuple[str, str]], out: Optional[StrPath] = None, in_place: bool = False
-    ) -> List[Tuple[str, bool, Optional[str]]]:
+    ) -> List[Tuple[Path, bool, Optional[Path]]]:
         """Write ``rewritten`` (from :meth:`rewrite`) with the CLI's policy, atomically.
 
         ``out``: a file (for a one-file result) or a directory (created if missing; files keep
