@@ -18,6 +18,9 @@ use robomach_postproc::pipeline::modal::{PoseModel, Sweep, receptance_sweep};
 use robomach_postproc::pipeline::stiffness::stiffness_map_run;
 use std::path::PathBuf;
 
+/// `frf`'s result: frequencies [Hz] and the receptances [m/N].
+type FrfResult<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray3<Complex64>>);
+
 fn rows<'py, const N: usize>(py: Python<'py>, it: impl Iterator<Item = [f64; N]>) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let flat: Vec<f64> = it.flatten().collect();
     let n = flat.len() / N;
@@ -142,7 +145,7 @@ pub fn frf<'py>(
     f_max_hz: f64,
     points: usize,
     log: bool,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray3<Complex64>>)> {
+) -> PyResult<FrfResult<'py>> {
     let opts = model_options(job_path, q_deg, links, drives, bandwidth_hz, link_modes);
     let sweep = Sweep { f_min_hz, f_max_hz, points, log };
     let r = py.detach(|| -> Result<_, String> {

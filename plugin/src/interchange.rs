@@ -37,7 +37,7 @@ fn output_err(py: Python<'_>, e: OutputError) -> PyErr {
     }
 }
 
-fn names<'a>(joint_names: &'a Option<Vec<String>>) -> PyResult<[&'a str; 6]> {
+fn names(joint_names: &Option<Vec<String>>) -> PyResult<[&str; 6]> {
     match joint_names {
         None => Ok(DEFAULT_JOINT_NAMES),
         Some(v) => {

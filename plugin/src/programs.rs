@@ -99,6 +99,9 @@ fn kind_name(i: &Interpolation) -> &'static str {
     }
 }
 
+/// Per motion: position [m], tool axis, joints [rad] (see `PyProgram::rows`).
+type TargetRows = (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 6]>);
+
 /// A program read from disk with the files it calls: the untouched sources and the motion model.
 /// Immutable: `rewrite` returns new texts and `write` writes them.
 #[pyclass(frozen, module = "robomach._native", name = "Program")]
@@ -138,7 +141,7 @@ impl PyProgram {
 
     /// The motion targets as rows: Cartesian position [m] and tool axis (tip toward spindle),
     /// or joints [rad]; NaN where the target is of the other kind.
-    fn rows(&self) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 6]>) {
+    fn rows(&self) -> TargetRows {
         let nan3 = [f64::NAN; 3];
         let mut p = Vec::with_capacity(self.program.motions.len());
         let (mut a, mut j) = (Vec::with_capacity(p.capacity()), Vec::with_capacity(p.capacity()));
@@ -297,18 +300,20 @@ impl PyProgram {
         edits.validate().map_err(PyValueError::new_err)?;
         let job = job.map(|p| load_job_file(py, &p)).transpose()?;
         let options = job.as_ref().map_or_else(|| self.options.clone(), |j| j.nc_options.clone());
-        let files = py.detach(|| -> Result<Vec<SourceFile>, Failure> {
+        let files = py.detach(|| -> Result<Vec<SourceFile>, Box<Failure>> {
             let reread;
             let program = if options == self.options {
                 &self.program
             } else {
-                reread = robomach_postproc::nc::registry::read_program(&self.path, &options)?;
+                reread = robomach_postproc::nc::registry::read_program(&self.path, &options)
+                    .map_err(|e| Box::new(Failure::from(e)))?;
                 &reread
             };
-            let e = rewrite_edits(program, &self.path, job.as_ref(), &options, &edits).map_err(|m| Failure::other(m, None))?;
-            Ok(rewrite_program(program, &e, &options)?)
+            let e = rewrite_edits(program, &self.path, job.as_ref(), &options, &edits)
+                .map_err(|m| Box::new(Failure::other(m, None)))?;
+            rewrite_program(program, &e, &options).map_err(|d| Box::new(Failure::from(d)))
         });
-        let files = files.map_err(|e| to_py_err(py, e))?;
+        let files = files.map_err(|e| to_py_err(py, *e))?;
         Ok(files.iter().map(|f| (file_name_of(f), f.text.clone())).collect())
     }
 
