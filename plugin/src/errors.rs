@@ -52,6 +52,8 @@ pub enum Kind {
     Urdf,
     /// `JobError`.
     Job,
+    /// `RobomachError` itself (a pipeline stage that failed).
+    Run,
 }
 
 /// A Rust error on its way to Python: class, CLI text and place.
@@ -148,6 +150,62 @@ impl From<robomach_postproc::inputs::job::JobError> for Failure {
     }
 }
 
+impl From<robomach_postproc::pipeline::RunError> for Failure {
+    fn from(e: robomach_postproc::pipeline::RunError) -> Self {
+        Failure {
+            kind: Kind::Run,
+            text: cli_text(&e.0),
+            message: e.0,
+            file: None,
+            line: None,
+            column: None,
+            diagnostics: Vec::new(),
+        }
+    }
+}
+
+impl From<robomach_postproc::inputs::job_inputs::InputError> for Failure {
+    /// A program's reader diagnostics keep their file, line and column; an unreadable or
+    /// unknown file names the file; workbooks name the file (cell in the message).
+    fn from(e: robomach_postproc::inputs::job_inputs::InputError) -> Self {
+        use robomach_postproc::inputs::job_inputs::InputError;
+        use robomach_postproc::nc::registry::ProgramReadError;
+        let text = cli_text(&e.to_string());
+        let file_error = |file: String, message: String| Failure {
+            kind: Kind::InputFile,
+            text: text.clone(),
+            message,
+            file: Some(file),
+            line: None,
+            column: None,
+            diagnostics: Vec::new(),
+        };
+        match e {
+            InputError::Program(ProgramReadError::Parse(d)) => Failure::from(&d),
+            InputError::Program(ProgramReadError::Io(p, err)) => {
+                file_error(p.display().to_string(), format!("cannot read: {err}"))
+            }
+            InputError::Program(ProgramReadError::UnknownDialect(p)) => {
+                let m = ProgramReadError::UnknownDialect(p.clone()).to_string();
+                let m = m.strip_prefix(&format!("{}: ", p.display())).unwrap_or(&m).to_string();
+                file_error(p.display().to_string(), m)
+            }
+            InputError::Interchange(x) => file_error(x.path.display().to_string(), x.message.clone()),
+            InputError::Link(m) => {
+                Failure { kind: Kind::InputFile, text: text.clone(), message: m, ..file_error(String::new(), String::new()) }
+                    .without_file()
+            }
+        }
+    }
+}
+
+impl Failure {
+    fn without_file(mut self) -> Self {
+        self.file = None;
+        self
+    }
+}
+
 /// The one mapping of a [`Failure`] to a Python exception (class by [`Kind`], attributes set).
 pub fn to_py_err(py: Python<'_>, f: impl Into<Failure>) -> PyErr {
     let f = f.into();
@@ -156,6 +214,7 @@ pub fn to_py_err(py: Python<'_>, f: impl Into<Failure>) -> PyErr {
         Kind::InputFile => InputFileError::new_err(f.text.clone()),
         Kind::Urdf => UrdfError::new_err(f.text.clone()),
         Kind::Job => JobError::new_err(f.text.clone()),
+        Kind::Run => RobomachError::new_err(f.text.clone()),
     };
     if let Err(e) = set_attributes(py, &err, &f) {
         return e;

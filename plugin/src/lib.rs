@@ -7,13 +7,20 @@
 //!
 //! Layout: [`robot`] (`Robot`), [`errors`] (the exception hierarchy and the one mapping of Rust
 //! errors onto it), [`arrays`] (numpy argument handling), [`kernels`] (the vectorized loops).
-//! The postproc bindings (jobs, simulate, optimize, modes, frf, programs, Excel, writers) are
-//! to be added as further files of this kind, their errors through `errors::to_py_err`.
+//! The postproc bindings call the functions of `robomach_postproc` the CLI's commands call, in
+//! the same order: [`job`] (`Job`: the job file and its programs read once), [`simulation`]
+//! (`simulate`, `Simulation`, `write_simulation_outputs`), [`optimization`] (`optimize`,
+//! `Optimization`, `write_optimize_outputs`), [`progress`] (a Python callback as the pipeline's
+//! progress). Their errors go through `errors::to_py_err`.
 
 pub mod arrays;
 pub mod errors;
+pub mod job;
 pub mod kernels;
+pub mod optimization;
+pub mod progress;
 pub mod robot;
+pub mod simulation;
 
 use pyo3::prelude::*;
 use robomach_postproc::diagnostics::{Diagnostic, Diagnostics, Severity};
@@ -44,6 +51,17 @@ fn native_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_diagnostics_error_for_tests, m)?)?;
     m.add("IK_BRANCH_LABELS", robot::branch_labels(m.py())?)?;
     m.add("PARALLEL_MIN_POSES", kernels::PARALLEL_MIN_POSES)?;
+    m.add_class::<job::PyJob>()?;
+    m.add_class::<simulation::PySimulation>()?;
+    m.add_class::<optimization::PyOptimization>()?;
+    m.add_function(wrap_pyfunction!(job::_job_from_text, m)?)?;
+    m.add_function(wrap_pyfunction!(simulation::_simulation_from_bytes, m)?)?;
+    m.add_function(wrap_pyfunction!(optimization::_optimization_from_bytes, m)?)?;
+    m.add_function(wrap_pyfunction!(simulation::simulate_job, m)?)?;
+    m.add_function(wrap_pyfunction!(simulation::write_simulation_outputs, m)?)?;
+    m.add_function(wrap_pyfunction!(optimization::optimize_job, m)?)?;
+    m.add_function(wrap_pyfunction!(optimization::write_optimize_outputs, m)?)?;
+    m.add("STATUS_NAMES", pyo3::types::PyTuple::new(m.py(), simulation::STATUS_NAMES)?)?;
     errors::register(m)?;
     Ok(())
 }

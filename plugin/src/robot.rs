@@ -38,6 +38,11 @@ pub struct PyRobot {
 }
 
 impl PyRobot {
+    /// The Python robot of a core model (a job's robot).
+    pub fn from_core(robot: CoreRobot) -> Self {
+        PyRobot::new(robot)
+    }
+
     fn new(robot: CoreRobot) -> Self {
         PyRobot { chain: Chain::new(&robot), ik: IkSolver::new(&robot), stiffness: robot.stiffness(), robot }
     }

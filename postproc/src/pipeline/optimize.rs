@@ -20,9 +20,10 @@ use robomach::milling_forces::MillingMode;
 use robomach::placement::{Candidate, Evaluation, Objective, PlacementProblem, optimize_placement, published_placement};
 use robomach::quasi_static::{DeviationModel, poses_along_path, summarize};
 use robomach::toolpath::ClPoint;
+use serde::{Deserialize, Serialize};
 
 /// One plan: a setup, a feed per point, and its prediction.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Plan {
     /// Name shown in tables.
     pub name: String,
@@ -38,8 +39,8 @@ pub struct Plan {
     pub process_time: f64,
 }
 
-/// The result of an optimization run.
-#[derive(Debug, Clone)]
+/// The result of an optimization run (serde: the Python plugin pickles it).
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Optimization {
     /// The toolpath (part frame) all plans share.
     pub points: Vec<ClPoint>,

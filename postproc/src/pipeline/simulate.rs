@@ -10,10 +10,11 @@ use crate::pipeline::toolpath::{JobToolpath, build_toolpath};
 use crate::pipeline::{Progress, RunError};
 use robomach::deviation::{DeviationSummary, PointDeviation};
 use robomach::quasi_static::{DeviationModel, deviations, deviations_for_joint_series, poses_along_path, summarize};
+use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
-/// The result of a quasi-static simulation.
-#[derive(Debug, Clone)]
+/// The result of a quasi-static simulation (serde: the Python plugin pickles it).
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Simulation {
     /// Per-point predictions, in toolpath order over all operations.
     pub points: Vec<PointDeviation>,
