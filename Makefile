@@ -19,7 +19,7 @@ VENV := $(TARGET_DIR)/python-venv
 VENV_PY := $(VENV)/bin/python
 WHEEL_DIR := $(TARGET_DIR)/wheels
 # The test dependencies (see plugin/pyproject.toml [project.optional-dependencies] test).
-PY_TEST_DEPS := maturin numpy pytest robodk "dask[distributed]"
+PY_TEST_DEPS := maturin numpy pytest robodk "dask[distributed]" pandas
 PYTEST_ARGS ?=
 
 .PHONY: test test-rust test-python venv wheel-dev wheel bench-python

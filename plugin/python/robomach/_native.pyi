@@ -8,7 +8,7 @@ batches of at least ``PARALLEL_MIN_POSES`` poses.
 """
 
 from os import PathLike
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -178,3 +178,214 @@ def _robot_from_json(text: str) -> Robot:
 def _diagnostics_error_for_tests(entries: List[Tuple[str, int, int, str, str, bool]]) -> RobomachError:
     """Tests only: the exception reader diagnostics ``(file, line, column, line_text, message,
     is_error)`` map to (returned, not raised)."""
+
+# --- jobs, simulation, optimization (the functions the robomach CLI calls) -----------------
+
+#: Point status names; ``Simulation.status`` holds the index into this tuple.
+STATUS_NAMES: Tuple[str, ...]
+
+_PathLike = Union[str, "PathLike[str]"]
+_Progress = Callable[[str, int, int], Any]
+
+class Job:
+    """A job file read and validated (SI inside; the file's mm, deg, mm/min converted), with
+    every program it names read once. Immutable. Picklable: a file job is re-loaded from its
+    path when unpickled (the job file and its programs must be readable at the same paths
+    there), a dict job or a ``with_stiffness`` variant from its TOML text (its programs
+    likewise)."""
+
+    @staticmethod
+    def from_toml(path: _PathLike) -> "Job":
+        """Read a job file and its programs (what ``robomach simulate JOB`` reads). Raises
+        JobError (file, line, column; str(e) is the CLI's message), InputFileError for a
+        program (the reader's file, line, column and diagnostics) or a missing file."""
+
+    @staticmethod
+    def from_dict(d: Mapping[str, Any], base_dir: _PathLike = ".") -> "Job":
+        """A job from a dict with the keys of a job file (``{"tolerance_mm": 0.1, "operation":
+        [{"program": "part.nc", "axial_depth_mm": 10, ...}]}``; None values are left out),
+        relative paths against ``base_dir``. Same errors as the file; ``source`` and
+        ``JobError.file`` are ``"<dict>"``, line and column None (the message names the key)."""
+
+    def with_stiffness(self, k: Sequence[float]) -> "Job":
+        """A copy with the joint stiffnesses ``k`` [N m/rad] (6 values), as if the job said
+        ``[robot] stiffness = k``; the programs are not read again."""
+
+    @property
+    def title(self) -> str: ...
+    @property
+    def source(self) -> str:
+        """The job file path ("<dict>" for a dict job)."""
+    @property
+    def tolerance_mm(self) -> float:
+        """Deviation tolerance [mm] (as written)."""
+    @property
+    def tolerance(self) -> float:
+        """Deviation tolerance [m]."""
+    @property
+    def output_dir(self) -> str:
+        """The job's ``[output] directory`` (what the CLI writes into without ``--out``)."""
+    @property
+    def robot(self) -> Robot:
+        """The robot model (stiffness overrides applied)."""
+    @property
+    def notes(self) -> List[str]: ...
+    @property
+    def operations(self) -> List[Dict[str, Any]]:
+        """Dicts: name, program (path), axial_depth_mm, radial_depth_mm, mode ("climb" /
+        "conventional"), spindle_rpm, feed_mm_min (None: the program's feeds)."""
+    def __reduce__(self) -> Tuple[Any, Tuple[Any, ...]]: ...
+
+class Simulation:
+    """The quasi-static prediction at every toolpath point (all operations in order), SI units.
+
+    Arrays are new numpy arrays on each access: N rows, float64 unless noted. NaN marks values
+    that do not exist at a point (joints where unreachable, deviations where no IK solution
+    inside the limits, SLE where the tool does not cut). Picklable (the whole result, NaN kept).
+    """
+
+    def __len__(self) -> int: ...
+    @property
+    def index(self) -> NDArray[np.int64]:
+        """Point index in the toolpath, (N,)."""
+    @property
+    def operation(self) -> NDArray[np.int64]:
+        """Operation index (0-based, job order), (N,)."""
+    @property
+    def motion(self) -> NDArray[np.int64]:
+        """Source motion index, (N,)."""
+    @property
+    def line(self) -> NDArray[np.int64]:
+        """Source program line (1-based), (N,)."""
+    @property
+    def cutting(self) -> NDArray[np.bool_]:
+        """Whether the tool cuts at the point, (N,)."""
+    @property
+    def status(self) -> NDArray[np.int8]:
+        """Status codes, (N,): index into ``STATUS_NAMES`` (0 ok, 1 near_singularity,
+        2 out_of_limits, 3 unreachable)."""
+    @property
+    def position_part(self) -> NDArray[np.float64]:
+        """Nominal tool tip in the workpiece frame [m], (N, 3)."""
+    @property
+    def position_base(self) -> NDArray[np.float64]:
+        """Nominal tool tip in the robot base [m], (N, 3)."""
+    @property
+    def joints(self) -> NDArray[np.float64]:
+        """Controller joint values [rad], (N, 6); NaN where unreachable."""
+    @property
+    def configuration(self) -> List[str]:
+        """IK branch per point ("front/up/noflip", ...; "" where unreachable)."""
+    @property
+    def singularity(self) -> NDArray[np.float64]:
+        """Singularity proximity: wrist [rad], elbow [rad], shoulder [m], (N, 3)."""
+    @property
+    def force_base_mean(self) -> NDArray[np.float64]:
+        """Period-mean cutting force on the tool in the robot base [N], (N, 3)."""
+    @property
+    def force_base_peak(self) -> NDArray[np.float64]:
+        """Per-axis signed peak cutting force over a tooth period [N], (N, 3)."""
+    @property
+    def deviation_base_mean(self) -> NDArray[np.float64]:
+        """Period-mean tool-tip deviation in the robot base [m], (N, 3)."""
+    @property
+    def deviation_base_peak(self) -> NDArray[np.float64]:
+        """Per-axis signed peak deviation over a tooth period, robot base [m], (N, 3)."""
+    @property
+    def deviation_peak(self) -> NDArray[np.float64]:
+        """Same as ``deviation_base_peak`` [m], (N, 3)."""
+    @property
+    def deviation_part_mean(self) -> NDArray[np.float64]:
+        """Period-mean deviation in the workpiece frame [m], (N, 3)."""
+    @property
+    def deviation_part_peak(self) -> NDArray[np.float64]:
+        """Per-axis signed peak deviation in the workpiece frame [m], (N, 3)."""
+    @property
+    def peak_norm(self) -> NDArray[np.float64]:
+        """Largest deviation magnitude over the tooth period [m], (N,)."""
+    @property
+    def sle(self) -> NDArray[np.float64]:
+        """Surface location error normal to the feed [m] (positive = overcut), (N,)."""
+    @property
+    def wall_normal_mean(self) -> NDArray[np.float64]:
+        """Period-mean deviation along the wall normal [m] (positive = overcut), (N,)."""
+    @property
+    def feed(self) -> Optional[NDArray[np.float64]]:
+        """Programmed feed [m/s], (N,); None when the job has Excel-interchange operations."""
+    @property
+    def summary(self) -> Dict[str, Any]:
+        """The max/mean table in SI (m): int counts points, cutting_points, ok,
+        near_singularity, out_of_limits, unreachable, above_tolerance; (x, y, z) tuples
+        base_max_abs, base_mean_abs, part_max_abs, part_mean_abs (max over points of the peak,
+        mean of the period mean); floats base_max_norm, base_mean_norm, part_max_norm,
+        part_mean_norm (period-mean magnitude), sle_max_abs, sle_mean_abs."""
+    @property
+    def warnings(self) -> List[str]: ...
+    @property
+    def model_seconds(self) -> float:
+        """Wall-clock seconds of the model stages (the CLI's "model time")."""
+    @property
+    def process_time(self) -> Optional[float]:
+        """Machining time of the feed moves [s] (None as ``feed``)."""
+    def summary_text(self, job: Job) -> str:
+        """The text ``robomach simulate`` prints for this run (without the outputs list)."""
+    def to_pandas(self) -> Any:
+        """A pandas DataFrame, one row per point, the points CSV's columns in SI units
+        ("dx base mean [m]", "q1 [rad]", ...). ImportError when pandas is not installed."""
+    def __reduce__(self) -> Tuple[Any, Tuple[bytes]]: ...
+
+class Optimization:
+    """The result of ``optimize``: plans initial, published (or None) and robomach.
+
+    A plan is a dict: name, placement {x_mm, y_mm, z_mm, rotation_deg, tool_spin_deg} (the
+    job file's units), feed (N,) [m/s], summary (as ``Simulation.summary``, against the upper
+    tolerance, m), process_time [s], simulation (a ``Simulation``). Picklable."""
+
+    @property
+    def initial(self) -> Dict[str, Any]: ...
+    @property
+    def published(self) -> Optional[Dict[str, Any]]:
+        """Eq. 16 + maps placement, Eq. 17 schedule; None when no feasible placement."""
+    @property
+    def robomach(self) -> Dict[str, Any]:
+        """Model-based placement, linear-force schedule."""
+    @property
+    def plans(self) -> List[Dict[str, Any]]:
+        """initial, published (if any), robomach."""
+    @property
+    def compensation(self) -> Optional[Dict[str, Any]]:
+        """iterations, converged, max_residual [m], points (N, 3) commanded positions [m, part
+        frame]; None when ``[optimize] compensate = false``."""
+    @property
+    def notes(self) -> List[str]: ...
+    def before_after_text(self) -> str:
+        """The before/after table ``robomach optimize`` prints."""
+    def __reduce__(self) -> Tuple[Any, Tuple[bytes]]: ...
+
+def simulate(job: Job, progress: Optional[_Progress] = None) -> Simulation:
+    """The quasi-static Digital-Model along every operation of ``job`` (the GIL released).
+
+    ``progress(stage, done, total)`` is called about every 1 % of a stage (from the worker
+    threads, with the GIL); an exception it raises does not stop the run and is raised after
+    it. RobomachError when a stage fails."""
+
+def write_simulation_outputs(job: Job, sim: Simulation, directory: _PathLike, stem: Optional[str] = None) -> List[str]:
+    """Write what ``robomach simulate JOB --out directory`` writes (workbook, points and
+    summary CSV, HTML report, as the job's ``[output]`` asks), files named ``stem``
+    (default ``<job file stem>-deviation``); returns the paths."""
+
+def optimize(job: Job, progress: Optional[_Progress] = None) -> Optimization:
+    """Re-place the workpiece, schedule the feed (published Eq. 16/17 and robomach's way) and
+    compensate the deflection (``robomach optimize``), the GIL released; ``progress`` as in
+    ``simulate``."""
+
+def write_optimize_outputs(
+    job: Job, opt: Optimization, directory: _PathLike, stem: Optional[str] = None
+) -> Tuple[List[str], List[str]]:
+    """Write what ``robomach optimize JOB --out directory`` writes (before/after table, setup,
+    scheduled and compensated programs, interchange, workbook, report), files named ``stem``
+    (default: the job file's stem). Returns ``(paths, notes)``."""
+
+def _job_from_text(text: str, source: _PathLike, base_dir: _PathLike) -> Job: ...
+def _simulation_from_bytes(b: bytes) -> Simulation: ...
+def _optimization_from_bytes(b: bytes) -> Optimization: ...
