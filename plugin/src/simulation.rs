@@ -44,8 +44,9 @@ fn v3(v: &nalgebra::Vector3<f64>) -> [f64; 3] {
 }
 
 fn axis_items(d: &Bound<'_, PyDict>, prefix: &str, a: &AxisSummary) -> PyResult<()> {
-    d.set_item(format!("{prefix}_max_abs"), v3(&a.max_abs))?;
-    d.set_item(format!("{prefix}_mean_abs"), v3(&a.mean_abs))?;
+    let py = d.py();
+    d.set_item(format!("{prefix}_max_abs"), PyTuple::new(py, v3(&a.max_abs))?)?;
+    d.set_item(format!("{prefix}_mean_abs"), PyTuple::new(py, v3(&a.mean_abs))?)?;
     d.set_item(format!("{prefix}_max_norm"), a.max_norm)?;
     d.set_item(format!("{prefix}_mean_norm"), a.mean_norm)?;
     Ok(())

@@ -2,6 +2,7 @@
 
 import csv
 import pickle
+import re
 import shutil
 import subprocess
 
@@ -84,7 +85,7 @@ def test_job_from_dict_errors_name_the_key():
 
 
 def test_invalid_job_raises_job_error_like_the_cli(cli, tmp_path):
-    text = BRACKET.read_text().replace("tolerance_mm = 0.15", "tolerance_mm = -1")
+    text = re.sub(r"(?m)^tolerance_mm = 0.15$", "tolerance_mm = -1", BRACKET.read_text())
     text = text.replace("../gcode/", str(REPO / "samples" / "gcode") + "/")
     bad = tmp_path / "bad.toml"
     bad.write_text(text)
@@ -97,7 +98,7 @@ def test_invalid_job_raises_job_error_like_the_cli(cli, tmp_path):
     assert e.value.message == "tolerance_mm: expected a positive number of mm, got -1"
     # A validation error has no place in the file; a parse error has line and column.
     assert (e.value.line, e.value.column) == (None, None)
-    bad.write_text(text.replace("tolerance_mm = -1", 'tolerance_mm = "big"'))
+    bad.write_text(re.sub(r"(?m)^tolerance_mm = -1$", 'tolerance_mm = "big"', text))
     with pytest.raises(robomach.JobError) as e:
         robomach.Job.from_toml(bad)
     r = run_cli(cli, "simulate", bad, "--out", tmp_path / "out", check=False)
