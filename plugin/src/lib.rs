@@ -7,10 +7,14 @@
 //!
 //! Layout: [`robot`] (`Robot`), [`errors`] (the exception hierarchy and the one mapping of Rust
 //! errors onto it), [`arrays`] (numpy argument handling), [`kernels`] (the vectorized loops).
-//! The postproc bindings, each calling the functions the matching `robomach` command calls:
-//! [`programs`] (`read_program`, `Program`: read, rewrite, write), [`interchange`] (the Excel
-//! interchange), [`analysis`] (`stiffness_map`, `modes`, `frf`), [`planner`] (`plan_speeds`,
-//! the RoboDK adapter's feed schedule). Their errors go through `errors::to_py_err`.
+//! The postproc bindings call the functions of `robomach_postproc` the CLI's commands call, in
+//! the same order: [`job`] (`Job`: the job file and its programs read once), [`simulation`]
+//! (`simulate`, `Simulation`, `write_simulation_outputs`), [`optimization`] (`optimize`,
+//! `Optimization`, `write_optimize_outputs`), [`progress`] (a Python callback as the pipeline's
+//! progress), [`programs`] (`read_program`, `Program`: read, rewrite, write), [`interchange`]
+//! (the Excel interchange), [`analysis`] (`stiffness_map`, `modes`, `frf`), [`planner`]
+//! (`plan_speeds`, the RoboDK adapter's feed schedule). Their errors go through
+//! `errors::to_py_err`.
 
 pub mod analysis;
 pub mod arrays;
@@ -19,7 +23,11 @@ pub mod interchange;
 pub mod kernels;
 pub mod planner;
 pub mod programs;
+pub mod job;
+pub mod optimization;
+pub mod progress;
 pub mod robot;
+pub mod simulation;
 
 use pyo3::prelude::*;
 use robomach_postproc::diagnostics::{Diagnostic, Diagnostics, Severity};
@@ -58,6 +66,17 @@ fn native_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(planner::plan_speeds, m)?)?;
     m.add("IK_BRANCH_LABELS", robot::branch_labels(m.py())?)?;
     m.add("PARALLEL_MIN_POSES", kernels::PARALLEL_MIN_POSES)?;
+    m.add_class::<job::PyJob>()?;
+    m.add_class::<simulation::PySimulation>()?;
+    m.add_class::<optimization::PyOptimization>()?;
+    m.add_function(wrap_pyfunction!(job::_job_from_text, m)?)?;
+    m.add_function(wrap_pyfunction!(simulation::_simulation_from_bytes, m)?)?;
+    m.add_function(wrap_pyfunction!(optimization::_optimization_from_bytes, m)?)?;
+    m.add_function(wrap_pyfunction!(simulation::simulate_job, m)?)?;
+    m.add_function(wrap_pyfunction!(simulation::write_simulation_outputs, m)?)?;
+    m.add_function(wrap_pyfunction!(optimization::optimize_job, m)?)?;
+    m.add_function(wrap_pyfunction!(optimization::write_optimize_outputs, m)?)?;
+    m.add("STATUS_NAMES", pyo3::types::PyTuple::new(m.py(), simulation::STATUS_NAMES)?)?;
     errors::register(m)?;
     Ok(())
 }

@@ -1,4 +1,4 @@
-"""Shared test helpers: the sample files and the robomach CLI the bindings are compared with."""
+"""Shared test helpers: the sample files and job, and the robomach CLI the bindings are compared with."""
 
 import os
 import subprocess
@@ -8,6 +8,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLES = REPO / "samples"
+BRACKET = SAMPLES / "jobs" / "bracket.toml"
 
 
 def cli_path():
@@ -35,3 +36,37 @@ def robomach_cli():
         return r
 
     return run
+
+
+@pytest.fixture(scope="session")
+def cli():
+    """The path of the robomach CLI (see :func:`cli_path`)."""
+    return cli_path()
+
+
+def run_cli(cli, *args, check=True):
+    r = subprocess.run([str(cli), "--quiet", *map(str, args)], capture_output=True, text=True)
+    if check and r.returncode != 0:
+        raise AssertionError(f"robomach {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr}")
+    return r
+
+
+@pytest.fixture(scope="session")
+def bracket_job():
+    import robomach
+
+    return robomach.Job.from_toml(BRACKET)
+
+
+@pytest.fixture(scope="session")
+def bracket_sim(bracket_job):
+    import robomach
+
+    return robomach.simulate(bracket_job)
+
+
+@pytest.fixture(scope="session")
+def cli_simulate_dir(cli, tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli-simulate")
+    run_cli(cli, "simulate", BRACKET, "--out", out)
+    return out
