@@ -4,8 +4,10 @@
 # as the robot's post (robot panel > Parameters > Select post processor) and name the vendor post
 # it wraps: VENDOR_POST below (the module name of a post in this folder, e.g. "KUKA_KRC4"), or the
 # ROBOMACH_VENDOR_POST environment variable. To wrap several vendors, copy this file under other
-# names. The planner is "module:attribute" (ROBOMACH_PLANNER); the default keeps every speed, so
-# the program is the vendor's own until the Digital-Model planner is bound.
+# names. The planner is "module:attribute" (ROBOMACH_PLANNER); the default is robomach's
+# Digital-Model feed schedule (robomach.robodk_post:DIGITAL_MODEL, with the robomach.toml beside
+# the program, else the documented defaults); "robomach.robodk_post:keep_speeds_planner" writes
+# exactly the vendor's own program.
 #
 # Every call RoboDK makes is recorded; at ProgSave the planner schedules the speeds and the calls
 # are replayed to the vendor post (robomach.robodk_post documents the rules).
@@ -20,7 +22,7 @@ import sys
 
 ROBOMACH_SITE_PACKAGES = r"@ROBOMACH_SITE_PACKAGES@"
 VENDOR_POST = os.environ.get("ROBOMACH_VENDOR_POST", "KUKA_KRC4")
-PLANNER = os.environ.get("ROBOMACH_PLANNER", "robomach.robodk_post:keep_speeds_planner")
+PLANNER = os.environ.get("ROBOMACH_PLANNER", "robomach.robodk_post:DIGITAL_MODEL")
 
 if not ROBOMACH_SITE_PACKAGES.startswith("@") and ROBOMACH_SITE_PACKAGES not in sys.path:
     sys.path.insert(0, ROBOMACH_SITE_PACKAGES)

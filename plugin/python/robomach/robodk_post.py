@@ -49,6 +49,7 @@ __all__ = [
     "optimizing_post",
     "keep_speeds_planner",
     "digital_model_planner",
+    "DIGITAL_MODEL",
     "DigitalModelPlanner",
     "scale_speeds_planner_for_tests",
     "pose_to_numpy",
@@ -449,6 +450,11 @@ def digital_model_planner(settings: Union[None, str, "os.PathLike[str]"] = None)
     ``settings``: a ``robomach.toml`` (default: the one beside the program, else the defaults).
     """
     return DigitalModelPlanner(settings)
+
+
+#: The Digital-Model planner with the settings found beside each program (``robomach.toml``,
+#: else the documented defaults): the RoboDK stub post's default planner.
+DIGITAL_MODEL: Planner = digital_model_planner()
 
 
 def scale_speeds_planner_for_tests(factor: float) -> Planner:
