@@ -7,7 +7,7 @@ from robodk.robomath import rotx, transl
 
 import robomach
 import vendor_post_for_tests as vendor
-from robomach.robodk_post import digital_model_planner, optimizing_post, pose_to_numpy
+from robomach.robodk_post import digital_model_planner, load_planner, optimizing_post, pose_to_numpy
 
 SPEED = vendor.SPEED_PREFIX
 FRAME = transl(1900, 0, 650)  # level, where the default settings' table is
@@ -184,3 +184,9 @@ def test_arcs_take_the_smaller_speed_of_their_two_points_and_joint_moves_keep_th
     r = planner.last_result["speeds_mms"]  # per recorded piece: MoveJ, MoveL, via, end, MoveL
     assert len(r) == 5
     assert plan[2] == pytest.approx(min(r[2], r[3])) and plan[1] == pytest.approx(r[1]) and plan[3] == pytest.approx(r[4])
+
+
+def test_the_adapter_can_name_the_digital_model_planner(tmp_path):
+    planner = load_planner("robomach.robodk_post:digital_model_speeds")
+    post, _ = program(optimizing_post(vendor.RobotPost, planner), tmp_path / "named")
+    np.testing.assert_allclose(post.last_plan.speeds_mms[1:], direct()["speeds_mms"][1:])

@@ -4,8 +4,9 @@
 # as the robot's post (robot panel > Parameters > Select post processor) and name the vendor post
 # it wraps: VENDOR_POST below (the module name of a post in this folder, e.g. "KUKA_KRC4"), or the
 # ROBOMACH_VENDOR_POST environment variable. To wrap several vendors, copy this file under other
-# names. The planner is "module:attribute" (ROBOMACH_PLANNER); the default keeps every speed, so
-# the program is the vendor's own until the Digital-Model planner is bound.
+# names. The planner is "module:attribute" (ROBOMACH_PLANNER); the default keeps every speed (the
+# program is the vendor's own); "robomach.robodk_post:digital_model_speeds" is robomach's
+# Digital-Model feed schedule with the robomach.toml beside the program (else the defaults).
 #
 # Every call RoboDK makes is recorded; at ProgSave the planner schedules the speeds and the calls
 # are replayed to the vendor post (robomach.robodk_post documents the rules).

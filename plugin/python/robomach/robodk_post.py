@@ -49,6 +49,7 @@ __all__ = [
     "optimizing_post",
     "keep_speeds_planner",
     "digital_model_planner",
+    "digital_model_speeds",
     "DigitalModelPlanner",
     "scale_speeds_planner_for_tests",
     "pose_to_numpy",
@@ -449,6 +450,13 @@ def digital_model_planner(settings: Union[None, str, "os.PathLike[str]"] = None)
     ``settings``: a ``robomach.toml`` (default: the one beside the program, else the defaults).
     """
     return DigitalModelPlanner(settings)
+
+
+def digital_model_speeds(moves: Sequence[Move], program: ProgramInfo) -> Plan:
+    """:func:`digital_model_planner` with the settings looked up beside the program, as a plain
+    :class:`Planner` function (what ``load_planner`` and the RoboDK adapter's
+    ``ROBOMACH_PLANNER=robomach.robodk_post:digital_model_speeds`` name)."""
+    return DigitalModelPlanner()(moves, program)
 
 
 def scale_speeds_planner_for_tests(factor: float) -> Planner:
