@@ -5,7 +5,7 @@
 # it wraps: VENDOR_POST below (the module name of a post in this folder, e.g. "KUKA_KRC4"), or the
 # ROBOMACH_VENDOR_POST environment variable. To wrap several vendors, copy this file under other
 # names. The planner is "module:attribute" (ROBOMACH_PLANNER); the default is robomach's
-# Digital-Model feed schedule (robomach.robodk_post:DIGITAL_MODEL, with the robomach.toml beside
+# Digital-Model feed schedule (robomach.robodk_post:digital_model_speeds, with the robomach.toml beside
 # the program, else the documented defaults); "robomach.robodk_post:keep_speeds_planner" writes
 # exactly the vendor's own program.
 #
@@ -22,7 +22,7 @@ import sys
 
 ROBOMACH_SITE_PACKAGES = r"@ROBOMACH_SITE_PACKAGES@"
 VENDOR_POST = os.environ.get("ROBOMACH_VENDOR_POST", "KUKA_KRC4")
-PLANNER = os.environ.get("ROBOMACH_PLANNER", "robomach.robodk_post:DIGITAL_MODEL")
+PLANNER = os.environ.get("ROBOMACH_PLANNER", "robomach.robodk_post:digital_model_speeds")
 
 if not ROBOMACH_SITE_PACKAGES.startswith("@") and ROBOMACH_SITE_PACKAGES not in sys.path:
     sys.path.insert(0, ROBOMACH_SITE_PACKAGES)
