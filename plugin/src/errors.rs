@@ -192,17 +192,9 @@ impl From<robomach_postproc::inputs::job_inputs::InputError> for Failure {
             }
             InputError::Interchange(x) => file_error(x.path.display().to_string(), x.message.clone()),
             InputError::Link(m) => {
-                Failure { kind: Kind::InputFile, text: text.clone(), message: m, ..file_error(String::new(), String::new()) }
-                    .without_file()
+                Failure { kind: Kind::InputFile, text, message: m, file: None, line: None, column: None, diagnostics: Vec::new() }
             }
         }
-    }
-}
-
-impl Failure {
-    fn without_file(mut self) -> Self {
-        self.file = None;
-        self
     }
 }
 

@@ -52,10 +52,10 @@ impl PyJob {
     }
 
     /// The TOML text of the job (read again from its file, or the stored text).
-    fn text(&self) -> Result<String, Failure> {
+    fn text(&self, py: Python<'_>) -> PyResult<String> {
         match &self.origin {
             Origin::File(p) => std::fs::read_to_string(p)
-                .map_err(|e| Failure::from(JobError { file: p.clone(), position: None, message: format!("cannot read: {e}") })),
+                .map_err(|e| to_py_err(py, JobError { file: p.clone(), position: None, message: format!("cannot read: {e}") })),
             Origin::Text { text, .. } => Ok(text.clone()),
         }
     }
@@ -159,7 +159,7 @@ impl PyJob {
     /// A copy with other joint stiffnesses `k` [N m/rad] (6 values), exactly as if the job
     /// said `[robot] stiffness = k` (k in N m/rad in the file too); the programs are not read again.
     fn with_stiffness(&self, py: Python<'_>, k: [f64; NJ]) -> PyResult<Self> {
-        let text = self.text().map_err(|f| to_py_err(py, f))?;
+        let text = self.text(py)?;
         let mut doc: toml::Table = toml::from_str(&text).map_err(|e| PyValueError::new_err(format!("job text: {e}")))?;
         let robot = doc.entry("robot").or_insert_with(|| toml::Value::Table(toml::Table::new()));
         let toml::Value::Table(robot) = robot else { return Err(PyValueError::new_err("robot: expected a table")) };
