@@ -44,6 +44,7 @@ def main():
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--profile", choices=("release", "dev"), default="release")
     ap.add_argument("--job", default=str(REPO / "samples" / "jobs" / "bracket.toml"))
+    ap.add_argument("--no-build", action="store_true", help="use the example binary already built")
     args = ap.parse_args()
     import robomach
 
@@ -52,12 +53,13 @@ def main():
     env["LD_LIBRARY_PATH"] = os.pathsep.join(p for p in (libdir, env.get("LD_LIBRARY_PATH", "")) if p)
     target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
     sub = "release" if args.profile == "release" else "debug"
-    subprocess.run(
-        ["cargo", "build", "--quiet", "--profile", args.profile, "-p", "robomach-python", "--example", "simulate_rust"],
-        cwd=REPO,
-        check=True,
-        env=env,
-    )
+    if not args.no_build:
+        subprocess.run(
+            ["cargo", "build", "--quiet", "--profile", args.profile, "-p", "robomach-python", "--example", "simulate_rust"],
+            cwd=REPO,
+            check=True,
+            env=env,
+        )
     exe = target / sub / "examples" / "simulate_rust"
     rust = json.loads(
         subprocess.run([str(exe), args.job, str(args.repeats + 1)], env=env, check=True, capture_output=True, text=True).stdout

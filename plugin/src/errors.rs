@@ -283,4 +283,20 @@ mod tests {
         assert_eq!((f.line, f.column), (None, None));
         assert_eq!(f.text, "job.toml: error: bad option\n\n1 error");
     }
+
+    #[test]
+    fn input_and_run_errors_name_the_file() {
+        use robomach_postproc::inputs::job_inputs::InputError;
+        use robomach_postproc::nc::registry::ProgramReadError;
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "gone");
+        let f = Failure::from(InputError::Program(ProgramReadError::Io("a/p.nc".into(), io)));
+        assert_eq!((f.kind, f.file.as_deref(), f.line), (Kind::InputFile, Some("a/p.nc"), None));
+        assert_eq!(f.text, "error: a/p.nc: cannot read: gone");
+        assert_eq!(f.message, "cannot read: gone");
+        let d = Diagnostics(vec![Diagnostic::error("p.nc", 4, 9, "G1 X10 Y?", "expected a number")]);
+        let f = Failure::from(InputError::Program(ProgramReadError::Parse(d)));
+        assert_eq!((f.file.as_deref(), f.line, f.column), (Some("p.nc"), Some(4), Some(9)));
+        let f = Failure::from(robomach_postproc::pipeline::RunError("job.toml: no toolpath".into()));
+        assert_eq!((f.kind, f.text.as_str(), f.file), (Kind::Run, "error: job.toml: no toolpath", None));
+    }
 }
