@@ -314,6 +314,6 @@ mod tests {
         let f = Failure::from(InputError::Program(ProgramReadError::Parse(d)));
         assert_eq!((f.file.as_deref(), f.line, f.column), (Some("p.nc"), Some(4), Some(9)));
         let f = Failure::from(robomach_postproc::pipeline::RunError("job.toml: no toolpath".into()));
-        assert_eq!((f.kind, f.text.as_str(), f.file), (Kind::Run, "error: job.toml: no toolpath", None));
+        assert_eq!((f.kind, f.text.as_str(), f.file), (Kind::Other, "error: job.toml: no toolpath", None));
     }
 }
