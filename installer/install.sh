@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# robomach installer (Linux, macOS). Windows: installer/install.ps1, the same options.
+# robomach installer (Linux: needs GNU find, bash, cargo, Python >= 3.9). Windows: installer/install.ps1,
+# the same options. (macOS would need GNU find for the install snapshot.)
 set -euo pipefail
 
 usage() {
