@@ -120,10 +120,13 @@ fn console_lines(stderr: &str) -> Vec<String> {
 }
 
 /// Probe appended to a copy of the report: writes every plot's page box, the page size, the
-/// number of fetched resources and of other scripts into a hidden element for --dump-dom.
+/// verdict banner's box, the number of fetched resources and of other scripts into a hidden
+/// element for --dump-dom.
 const PROBE: &str = "<script>(function(){var o=[];var e=document.querySelectorAll('svg.plot');\
 for(var i=0;i<e.length;i++){var r=e[i].getBoundingClientRect();o.push(e[i].id+' '+Math.round(r.left+window.scrollX)+' '+\
 Math.round(r.top+window.scrollY)+' '+Math.round(r.width)+' '+Math.round(r.height));}\
+var v=document.getElementById('verdict');if(v){var q=v.getBoundingClientRect();o.push('#verdict '+Math.round(q.left+window.scrollX)+' '+\
+Math.round(q.top+window.scrollY)+' '+Math.round(q.width)+' '+Math.round(q.height));}\
 o.push('#page '+document.documentElement.scrollWidth+' '+document.documentElement.scrollHeight);\
 o.push('#resources '+performance.getEntriesByType('resource').length);o.push('#scripts '+(document.scripts.length-1));\
 var p=document.createElement('pre');p.id='robomach-probe';p.style.display='none';p.textContent=o.join('\\n');\
@@ -132,6 +135,7 @@ document.body.appendChild(p);})();</script>";
 #[derive(Debug)]
 struct Probe {
     boxes: Vec<(String, [u32; 4])>,
+    verdict: Option<[u32; 4]>,
     page: (u32, u32),
     resources: u32,
     scripts: u32,
@@ -143,17 +147,16 @@ fn parse_probe(dom: &str) -> Probe {
         .unwrap_or_else(|| panic!("probe output in the DOM:\n{}", &dom[dom.len().saturating_sub(2000)..]));
     let text = &dom[start..];
     let text = &text[text.find('>').unwrap() + 1..text.find("</pre>").unwrap()];
-    let mut p = Probe { boxes: vec![], page: (0, 0), resources: u32::MAX, scripts: u32::MAX };
+    let mut p = Probe { boxes: vec![], verdict: None, page: (0, 0), resources: u32::MAX, scripts: u32::MAX };
+    let four = |f: &[&str]| -> [u32; 4] { std::array::from_fn(|i| f[i + 1].parse().unwrap()) };
     for l in text.lines() {
         let f: Vec<&str> = l.split_whitespace().collect();
         match f[0] {
             "#page" => p.page = (f[1].parse().unwrap(), f[2].parse().unwrap()),
             "#resources" => p.resources = f[1].parse().unwrap(),
             "#scripts" => p.scripts = f[1].parse().unwrap(),
-            id => p.boxes.push((
-                id.to_string(),
-                [f[1].parse().unwrap(), f[2].parse().unwrap(), f[3].parse().unwrap(), f[4].parse().unwrap()],
-            )),
+            "#verdict" => p.verdict = Some(four(&f)),
+            id => p.boxes.push((id.to_string(), four(&f))),
         }
     }
     p
@@ -194,9 +197,22 @@ fn coloured_pixels(img: &Image, b: [u32; 4]) -> usize {
     n
 }
 
-/// Renders `report` in chromium and checks it as described in the module doc; returns the
-/// screenshot path.
-fn check_in_browser(browser: &Path, report: &Path, expected_plots: &[&str]) -> PathBuf {
+/// What a rendered report showed.
+struct Rendered {
+    /// The full-page screenshot.
+    shot: PathBuf,
+    /// The verdict banner's background colour as drawn.
+    verdict_rgb: [u8; 3],
+}
+
+/// The banner colours of html_report.rs's VERDICT_COLOURS: ok, out of tolerance, infeasible.
+const VERDICT_OK: [u8; 3] = [0xd8, 0xf0, 0xdd];
+const VERDICT_OUT: [u8; 3] = [0xfb, 0xe3, 0xc8];
+const VERDICT_INFEASIBLE: [u8; 3] = [0xf8, 0xd0, 0xd0];
+
+/// Renders `report` in chromium and checks it as described in the module doc, and that the
+/// verdict banner is drawn on the first screen (1280 x 1000).
+fn check_in_browser(browser: &Path, report: &Path, expected_plots: &[&str]) -> Rendered {
     let dir = report.parent().unwrap();
     let html = std::fs::read_to_string(report).unwrap();
     // Self-contained: no script, no external reference, no font file.
@@ -244,13 +260,22 @@ fn check_in_browser(browser: &Path, report: &Path, expected_plots: &[&str]) -> P
         let least = if id == "trade-off" { 60 } else { 150 };
         assert!(n >= least, "plot {id} at {b:?} shows drawn data ({n} coloured pixels)");
     }
+    // The verdict banner: on the first screen, in one of the three verdict colours.
+    let [vx, vy, vw, vh] = probe.verdict.expect("a verdict banner in the report");
+    assert!(vy + vh <= 1000 && vw >= 600, "the verdict is on the first screen: {:?}", probe.verdict);
+    let k = 4 * ((vy as usize + 3) * img.width + vx as usize + 3);
+    let verdict_rgb = [img.rgba[k], img.rgba[k + 1], img.rgba[k + 2]];
+    assert!(
+        [VERDICT_OK, VERDICT_OUT, VERDICT_INFEASIBLE].iter().any(|c| c.iter().zip(verdict_rgb).all(|(a, b)| a.abs_diff(b) <= 3)),
+        "the verdict banner is drawn in a verdict colour: {verdict_rgb:?}"
+    );
     // The detectors can fail: a blank box has no coloured pixels, a faulty page logs.
     assert_eq!(coloured_pixels(&img, [0, height - 20, 1280, 20]), 0, "the page's bottom margin is blank");
     let bad = dir.join("faulty.html");
     std::fs::write(&bad, "<html><body><script>console.error('probe'); missingFunction();</script></body></html>").unwrap();
     let (_, log) = chromium(browser, &profile, &["--dump-dom".into()], &bad);
     assert_eq!(console_lines(&log).len(), 2, "chromium logs console errors to stderr:\n{log}");
-    shot
+    Rendered { shot, verdict_rgb }
 }
 
 const SIMULATION_PLOTS: [&str; 6] = ["map-top-0", "map-3d-0", "path-deviation", "path-force", "stiffness-0-0", "cell-sketch"];
@@ -264,8 +289,41 @@ fn demo_report_renders_in_a_headless_browser() {
     let Some(browser) = browser_or_skip("demo_report_renders_in_a_headless_browser") else {
         return;
     };
-    let shot = check_in_browser(&browser, &report, &SIMULATION_PLOTS);
-    eprintln!("screenshot: {}", shot.display());
+    let shown = check_in_browser(&browser, &report, &SIMULATION_PLOTS);
+    // The demo cuts out of tolerance everywhere it is reachable.
+    assert_eq!(shown.verdict_rgb, VERDICT_OUT, "the demo's verdict: out of tolerance");
+    eprintln!("screenshot: {}", shown.shot.display());
+}
+
+/// The bracket sample with its table 5 m from the robot: no point reachable.
+#[test]
+fn all_unreachable_report_says_so_on_its_first_screen() {
+    let out = scratch("unreachable");
+    let sample = std::fs::read_to_string(root().join("samples/jobs/bracket.toml")).unwrap();
+    let program = root().join("samples/gcode/bracket-finish.nc");
+    let job = sample
+        .replace("program = \"../gcode/bracket-finish.nc\"", &format!("program = {:?}", program.display().to_string()))
+        .replace("position_mm = [1900, 0, 650]", "position_mm = [5000, 0, 650]");
+    assert!(job.contains("[5000, 0, 650]"), "sample job as expected");
+    let path = out.join("far.toml");
+    std::fs::write(&path, job).unwrap();
+    let refused = robomach(&["simulate", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!refused.status.success(), "an unreachable job fails without --allow-unreachable");
+    let stdout = run_ok(&["simulate", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--allow-unreachable"]);
+    assert!(stdout.contains("verdict: INFEASIBLE"), "{stdout}");
+    let report = out.join("far-deviation-report.html");
+    let html = std::fs::read_to_string(&report).unwrap();
+    assert!(!html.contains("NaN") && !html.contains("inf<") && !html.contains(">0.0000<"), "no fake numbers");
+    assert!(html.contains("no value to draw"), "the empty deviation series is said in words");
+    assert!(html.contains("id=\"stiffness-none\"") && !html.contains("id=\"stiffness-0-0\""), "no empty stiffness maps");
+    assert!(html.contains("id=\"path-force\"") && !html.contains("all values are 0"), "the cutting force does not need a pose");
+    let Some(browser) = browser_or_skip("all_unreachable_report_says_so_on_its_first_screen") else {
+        return;
+    };
+    // Every drawn plot holds data (the maps show the unreachable points in their own colour).
+    let shown = check_in_browser(&browser, &report, &["cell-sketch", "path-feed"]);
+    assert_eq!(shown.verdict_rgb, VERDICT_INFEASIBLE, "the verdict: infeasible");
+    eprintln!("screenshot: {}", shown.shot.display());
 }
 
 /// The bracket job with a small placement search (fast in debug builds).
@@ -294,12 +352,29 @@ fn optimize_report_and_workbook_show_before_and_after() {
     // The workbook: before/after first, charts of the feed and deviation series, colour scale.
     let xlsx = out.join("bracket-optimize.xlsx");
     let mut wb: Xlsx<_> = open_workbook(&xlsx).unwrap();
-    assert_eq!(wb.sheet_names(), vec!["Before-After", "Setups", "Feeds"]);
+    assert_eq!(wb.sheet_names(), vec!["Before-After", "Setups", "Feeds", "Trade-off"]);
     let feeds = wb.worksheet_range("Feeds").unwrap();
     let n = feeds.height() - 1;
     assert!(n > 100);
+    // The trade-off sheet: one row per schedule of the report's trade-off table, one chosen.
+    let trade_off = wb.worksheet_range("Trade-off").unwrap();
+    let table = html.split("id=\"table-trade-off\"").nth(1).expect("trade-off table in the report");
+    let report_rows = table.split("</table>").next().unwrap().matches("<tr>").count() - 1;
+    let sheet_rows = (1..trade_off.height()).take_while(|&r| !trade_off.get((r, 0)).unwrap().to_string().is_empty()).count();
+    assert!(report_rows >= 2 && sheet_rows == report_rows, "schedules: report {report_rows}, sheet {sheet_rows}");
+    let chosen = (1..=sheet_rows).filter(|&r| *trade_off.get((r, 4)).unwrap() == "yes").count();
+    assert_eq!(chosen, 1, "one chosen schedule");
     let parts = XlsxParts::read(&xlsx);
-    assert_eq!(parts.charts.len(), 2, "feed and deviation charts");
+    assert_eq!(parts.charts.len(), 3, "feed, deviation and trade-off charts");
+    assert!(
+        parts.charts.iter().any(|c| c.contains("'Trade-off'!$D$2:$D$") || c.contains("Trade-off!$D$2:$D$")),
+        "trade-off chart"
+    );
+    assert!(parts.charts.iter().any(|c| c.contains("Feeds!$J$2:$J$")), "charts against the path length");
+    assert!(
+        parts.charts.iter().any(|c| c.contains("tolerance") && c.contains("Feeds!$H$2")),
+        "tolerance line on the deviation chart"
+    );
     assert!(parts.charts.iter().any(|c| c.contains("Feeds!$E$2:$E$") && c.contains("Feeds!$G$2:$G$")), "feed chart series");
     assert!(parts.charts.iter().any(|c| c.contains(&format!("Feeds!$H$2:$H${}", n + 1))), "deviation chart over all rows");
     assert!(parts.sheet("Before-After").contains("<drawing "), "charts on the first sheet");
@@ -316,8 +391,8 @@ fn optimize_report_and_workbook_show_before_and_after() {
         }
         assert!(plots.len() >= 7, "before and after maps: {plots:?}");
         let ids: Vec<&str> = plots.iter().map(String::as_str).collect();
-        let shot = check_in_browser(&browser, &report, &ids);
-        eprintln!("screenshot: {}", shot.display());
+        let shown = check_in_browser(&browser, &report, &ids);
+        eprintln!("screenshot: {}", shown.shot.display());
     }
 }
 

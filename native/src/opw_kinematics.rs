@@ -48,7 +48,8 @@ const ROUNDING: f64 = 6_755_399_441_055_744.0;
 /// in the tests). For `|x| >= 1e5` (never a joint angle) it defers to libm.
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    if !(x.abs() < 1.0e5) {
+    // NaN and infinities also take libm's path.
+    if x.abs() >= 1.0e5 || x.is_nan() {
         return x.sin_cos();
     }
     let k = (x * FRAC_2_PI + ROUNDING) - ROUNDING;

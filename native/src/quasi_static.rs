@@ -364,6 +364,19 @@ fn point_deviation(
         out.surface_location_error = f64::NAN;
         out.wall_normal_mean = f64::NAN;
         out.cutting = p.kind == MotionKind::Feed && ops.get(p.operation).is_some_and(|o| o.is_some());
+        // The cutting force depends on the part and cell frames, not on the arm: the point has
+        // a force even where the robot cannot take the pose.
+        out.force_base = match (model.cutting_frame(p, ops), ops.get(p.operation)) {
+            (Some(rc), Some(Some(op))) => {
+                let (fz, h) = (op.feed_per_tooth(p.feed), &op.history);
+                let mut acc = Accumulator::new();
+                for k in 0..h.len() {
+                    acc.add(&(rc * h.force_at_feed(k, fz)));
+                }
+                acc.stats()
+            }
+            _ => PeriodStats::default(),
+        };
         return;
     }
     let (Some(rc), Some(Some(op))) = (model.cutting_frame(p, ops), ops.get(p.operation)) else {
@@ -612,6 +625,25 @@ mod tests {
         assert!((d[0].deviation_base.mean * 1e3 - Vector3::new(-0.0949, -0.6395, 0.1872)).norm() < 1e-4);
         assert!((d[0].force_base.mean - EQ15_FORCE).norm() < 1e-12);
         assert!(d[0].cutting);
+    }
+
+    /// A cutting point the robot cannot reach has no deviation (NaN) but the same cutting force
+    /// as a reachable one: the force depends on the part and cell frames only.
+    #[test]
+    fn unreachable_cutting_point_keeps_its_force() {
+        let (robot, cell) = oracle_cell();
+        let model = DeviationModel::new(&robot, &cell).unwrap();
+        let pts = [point(0.0, 0.0, Vector3::x()), point(20.0, 0.0, Vector3::x())];
+        let poses = poses_along_path(&model, &pts, &PathSettings { home: oracle_q(), ..Default::default() });
+        assert_eq!([poses[0].status, poses[1].status], [PointStatus::Ok, PointStatus::Unreachable]);
+        let f = [EQ15_FORCE, -EQ15_FORCE * 0.5, Vector3::new(10.0, -20.0, 5.0)];
+        let ops = [Some(constant_history(&f, vec![]))];
+        let d = deviations(&model, &pts, &poses, &ops, &|_, _| {});
+        assert!(d[1].cutting && d[1].deviation_base.mean.x.is_nan() && d[1].peak_norm.is_nan());
+        assert!((d[1].force_base.mean - d[0].force_base.mean).norm() < 1e-12);
+        assert!((d[1].force_base.peak - d[0].force_base.peak).norm() < 1e-12);
+        let mean = f.iter().sum::<Vector3<f64>>() / 3.0;
+        assert!((d[1].force_base.mean - mean).norm() < 1e-12, "{:?}", d[1].force_base.mean);
     }
 
     #[test]

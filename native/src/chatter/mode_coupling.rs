@@ -220,7 +220,7 @@ mod tests {
             assert!(d.min(PI - d) < 1e-9, "{deg}");
         }
         // the feed direction matters: some orientations couple, some do not
-        assert!(found >= 1 && found < 5, "{found} of 5 orientations couple");
+        assert!((1..5).contains(&found), "{found} of 5 orientations couple");
     }
 
     #[test]

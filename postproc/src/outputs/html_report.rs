@@ -503,7 +503,8 @@ fn along_path_plot(
         x_label: "path length [mm]".into(),
         y_label: y_label.into(),
         x_range: xr,
-        y_range: (yr.0.min(0.0), yr.1 * 1.08 + 1e-12),
+        // An all-zero series gets a unit axis (a range of 1e-12 would print 15-digit ticks).
+        y_range: if all_zero { (0.0, 1.0) } else { (yr.0.min(0.0), yr.1 * 1.08 + 1e-12) },
         equal_aspect: false,
         colour_bar: false,
         tight: false,
@@ -558,7 +559,7 @@ fn stiffness_heatmap(id: &str, maps: &StiffnessMaps, slice: &StiffnessSlice, com
     let x1 = mm(maps.x.last().copied().unwrap_or(0.0) + dx / 2.0);
     let y0 = mm(maps.y.first().copied().unwrap_or(0.0) - dy / 2.0);
     let y1 = mm(maps.y.last().copied().unwrap_or(0.0) + dy / 2.0);
-    let name = ["K_x", "K_y", "K_z", "K_min principal"][comp];
+    let name = ["K_x", "K_y", "K_z", "K_min"][comp];
     let spec = AxesSpec {
         title: format!(
             "{name} at z = {:.0} mm, tool spin {:.1} deg",
@@ -1114,7 +1115,10 @@ pub fn render_html(data: &ReportData<'_>) -> String {
     h.push_str("</div>\n");
 
     if let Some(m) = &data.stiffness {
-        if !m.slices.is_empty() && !m.x.is_empty() && !m.y.is_empty() {
+        let any_pose = m.slices.iter().any(|s| s.k.iter().any(|c| c.iter().any(|v| v.is_finite())));
+        if !any_pose && !m.slices.is_empty() {
+            h.push_str("<h2 id=\"stiffness\">Stiffness maps (Eq. 15) with the workpiece footprint</h2>\n<p class=\"lead no-data\" id=\"stiffness-none\">No cell of the map has a pose: the robot reaches no point of the table at these heights, so there is no stiffness to draw.</p>\n");
+        } else if !m.slices.is_empty() && !m.x.is_empty() && !m.y.is_empty() {
             let _ = writeln!(
                 h,
                 "<h2 id=\"stiffness\">Stiffness maps (Eq. 15) with the workpiece footprint</h2>\n<p class=\"lead\">{} Grey cells: no pose. Colours span the 5th to 95th percentile. Outlines: {}.</p>\n<div class=\"grid3\">",
@@ -1374,6 +1378,14 @@ mod tests {
         let html = render_html(&data);
         assert!(html.contains("id=\"path-deviation\">Deviation magnitude along the path: no value to draw"), "all N/A");
         assert!(!html.contains("NaN"), "no NaN on the page");
+        // An all-zero series: said in words, on a unit axis with short tick labels.
+        let zeros = |p: &ReportPlan<'_>| Some(vec![0.0; p.points.len()]);
+        let data = ReportData { tolerance: 1.5e-4, plans: vec![plan("zero", &pts)], ..Default::default() };
+        let svg = along_path_plot("zero", "Zero", "|F| [N]", &data, &zeros, None).unwrap();
+        assert!(svg.contains("all values are 0"));
+        let labels: Vec<&str> = svg.split("</text>").filter_map(|t| t.rsplit('>').next()).collect();
+        assert!(labels.iter().all(|l| l.len() <= 20), "short labels: {labels:?}");
+        assert!(labels.iter().any(|l| l.trim() == "1" || l.trim() == "1.0"), "a unit axis: {labels:?}");
     }
 
     #[test]

@@ -131,10 +131,10 @@ pub fn write_optimize_files(
     let p = dir.join(format!("{stem}-scheduled-interchange.xlsx"));
     write_interchange(&p, &plan_interchange(&o.points, &o.ours), &DEFAULT_JOINT_NAMES).map_err(|e| RunError(e.to_string()))?;
     files.push(p);
-    // Workbook: before/after table, setups, feeds along the path.
+    // Workbook: before/after table, setups, feeds along the path, schedule trade-off, remedies.
     let p = dir.join(format!("{stem}-optimize.xlsx"));
     let mut wb = Workbook::new();
-    write_optimize_workbook(&mut wb, o).map_err(|e| RunError(format!("{}: {e}", p.display())))?;
+    write_optimize_workbook(&mut wb, o, job.tolerance).map_err(|e| RunError(format!("{}: {e}", p.display())))?;
     save_workbook_atomic(&p, &mut wb).map_err(|e| RunError(e.to_string()))?;
     files.push(p);
     if job.report {
@@ -144,7 +144,8 @@ pub fn write_optimize_files(
     Ok(OptimizeOutputs { files, notes })
 }
 
-fn write_optimize_workbook(wb: &mut Workbook, o: &Optimization) -> Result<(), rust_xlsxwriter::XlsxError> {
+/// The optimize workbook; `tolerance` [m] is drawn as a line on the deviation chart.
+fn write_optimize_workbook(wb: &mut Workbook, o: &Optimization, tolerance: f64) -> Result<(), rust_xlsxwriter::XlsxError> {
     let bold = Format::new().set_bold();
     let num = Format::new().set_num_format("0.000");
     let int = Format::new().set_num_format("0");
@@ -178,7 +179,8 @@ fn write_optimize_workbook(wb: &mut Workbook, o: &Optimization) -> Result<(), ru
         cell(ws, row, 4, f(&o.ours), fmt)?;
         cell(ws, row, 5, row_improvement(&table_row, &o.initial, &o.ours), &num)?;
     }
-    add_feed_charts(ws, o)?;
+    let path_length = path_lengths_mm(&o.points);
+    add_feed_charts(ws, o, path_length.last().copied().unwrap_or(0.0), tolerance)?;
     let ws = wb.add_worksheet();
     ws.set_name("Setups")?;
     for (c, h) in ["plan", "x [mm]", "y [mm]", "z [mm]", "rotation [deg]", "tool spin [deg]"].iter().enumerate() {
@@ -206,6 +208,7 @@ fn write_optimize_workbook(wb: &mut Workbook, o: &Optimization) -> Result<(), ru
         "feed robomach [mm/min]",
         "|d| initial [mm]",
         "|d| robomach [mm]",
+        "path length [mm]",
     ];
     for (c, h) in heads.iter().enumerate() {
         ws.write_string_with_format(0, c as u16, *h, &bold)?;
@@ -227,7 +230,9 @@ fn write_optimize_workbook(wb: &mut Workbook, o: &Optimization) -> Result<(), ru
                 ws.write_number(row, c, tidy(d, FILE_DECIMALS))?;
             }
         }
+        ws.write_number(row, FEEDS_PATH_LENGTH_COLUMN, tidy(path_length[i], FILE_DECIMALS))?;
     }
+    ws.set_freeze_panes(1, 0)?;
     crate::outputs::workbook_charts::three_colour_scale(
         ws,
         1,
@@ -236,30 +241,126 @@ fn write_optimize_workbook(wb: &mut Workbook, o: &Optimization) -> Result<(), ru
         8,
         crate::outputs::workbook_charts::SCALE_GOOD_TO_BAD,
     )?;
+    write_trade_off_sheet(wb, o)?;
     Ok(())
 }
 
-/// Charts of the "Feeds" sheet's series, on the before/after sheet.
-fn add_feed_charts(ws: &mut rust_xlsxwriter::Worksheet, o: &Optimization) -> Result<(), rust_xlsxwriter::XlsxError> {
+/// "Feeds" sheet column of the distance along the toolpath.
+const FEEDS_PATH_LENGTH_COLUMN: u16 = 9;
+
+/// Distance along the toolpath (part frame) to each point [mm].
+fn path_lengths_mm(points: &[ClPoint]) -> Vec<f64> {
+    let mut along = 0.0;
+    let mut previous: Option<&ClPoint> = None;
+    points
+        .iter()
+        .map(|p| {
+            if let Some(q) = previous {
+                along += (p.position - q.position).norm();
+            }
+            previous = Some(p);
+            along * 1e3
+        })
+        .collect()
+}
+
+/// The "Trade-off" sheet: every feed schedule tried (points above tolerance against feed-move
+/// time, with a scatter chart), then the remedies for what feed alone cannot fix, each with its
+/// effect predicted by the model (the same rows as the report's tables).
+fn write_trade_off_sheet(wb: &mut Workbook, o: &Optimization) -> Result<(), rust_xlsxwriter::XlsxError> {
+    use rust_xlsxwriter::{Chart, ChartType};
+    let bold = Format::new().set_bold();
+    let num = Format::new().set_num_format("0.000");
+    let ws = wb.add_worksheet();
+    ws.set_name("Trade-off")?;
+    ws.set_column_width(0, 44)?;
+    for (c, h) in ["schedule", "cycle-time bound", "points above tolerance", "feed-move time [s]", "chosen"].iter().enumerate() {
+        ws.write_string_with_format(0, c as u16, *h, &bold)?;
+    }
+    for (r, t) in o.schedule_trials.iter().enumerate() {
+        let row = r as u32 + 1;
+        ws.write_string(row, 0, &t.name)?;
+        if t.max_cycle_time_ratio.is_finite() {
+            ws.write_number_with_format(row, 1, tidy(t.max_cycle_time_ratio, FILE_DECIMALS), &num)?;
+        } else {
+            ws.write_string(row, 1, crate::outputs::text::cycle_bound_text(t.max_cycle_time_ratio))?;
+        }
+        ws.write_number(row, 2, t.above_tolerance as f64)?;
+        ws.write_number_with_format(row, 3, tidy(t.process_time, FILE_DECIMALS), &num)?;
+        ws.write_string(row, 4, if t.chosen { "yes" } else { "" })?;
+    }
+    ws.set_freeze_panes(1, 0)?;
+    let n = o.schedule_trials.len() as u32;
+    if n > 0 {
+        let mut chart = Chart::new(ChartType::ScatterStraightWithMarkers);
+        chart.title().set_name("Points above tolerance vs feed-move time of the schedules tried");
+        chart.x_axis().set_name("feed-move time [s]");
+        chart.y_axis().set_name("points above tolerance");
+        chart.legend().set_hidden();
+        chart.add_series().set_name("schedules").set_categories(("Trade-off", 1, 3, n, 3)).set_values(("Trade-off", 1, 2, n, 2));
+        ws.insert_chart(1, 6, &chart)?;
+    }
+    let first = n + 3;
+    ws.write_string_with_format(first, 0, "remedy (where feed alone cannot reach the tolerance)", &bold)?;
+    if o.remedies.is_empty() {
+        ws.write_string(first + 1, 0, "none needed: the chosen schedule keeps every reachable point in tolerance")?;
+        return Ok(());
+    }
+    for (c, h) in ["points above tolerance", "feed-move time [s]", "how it was evaluated"].iter().enumerate() {
+        ws.write_string_with_format(first, c as u16 + 2, *h, &bold)?;
+    }
+    for (r, m) in o.remedies.iter().enumerate() {
+        let row = first + 1 + r as u32;
+        ws.write_string(row, 0, &m.action)?;
+        ws.write_number(row, 2, m.above_tolerance as f64)?;
+        if m.process_time.is_finite() {
+            ws.write_number_with_format(row, 3, tidy(m.process_time, FILE_DECIMALS), &num)?;
+        } else {
+            ws.write_string(row, 3, "N/A")?;
+        }
+        ws.write_string(row, 4, &m.detail)?;
+    }
+    Ok(())
+}
+
+/// Charts of the "Feeds" sheet's series against the path length, on the before/after sheet; the
+/// deviation chart carries the tolerance line (its two points written right of the charts).
+fn add_feed_charts(
+    ws: &mut rust_xlsxwriter::Worksheet,
+    o: &Optimization,
+    length_mm: f64,
+    tolerance: f64,
+) -> Result<(), rust_xlsxwriter::XlsxError> {
     use crate::outputs::workbook_charts::{ChartData, insert_charts, line_chart};
+    use rust_xlsxwriter::{ChartFormat, ChartLine, ChartLineDashType};
     if o.points.is_empty() {
         return Ok(());
     }
-    let data = ChartData { sheet: "Feeds", first_row: 1, last_row: o.points.len() as u32, x_col: 0 };
+    let t = TOLERANCE_LINE_COLUMN;
+    ws.write_string(0, t, "tolerance line: path length [mm]")?;
+    ws.write_string(0, t + 1, "tolerance [mm]")?;
+    for (r, x) in [(1u32, 0.0), (2, tidy(length_mm, FILE_DECIMALS))] {
+        ws.write_number(r, t, x)?;
+        ws.write_number(r, t + 1, tidy(tolerance * 1e3, FILE_DECIMALS))?;
+    }
+    let data = ChartData { sheet: "Feeds", first_row: 1, last_row: o.points.len() as u32, x_col: FEEDS_PATH_LENGTH_COLUMN };
     let mut feeds = vec![("initial", 4u16)];
     if o.published.is_some() {
         feeds.push(("published", 5));
     }
     feeds.push(("robomach", 6));
-    let charts = [
-        line_chart("Feed rate along the toolpath", "point index", "feed [mm/min]", &data, &feeds),
-        line_chart(
-            "Deviation magnitude before and after",
-            "point index",
-            "|d| period mean [mm]",
-            &data,
-            &[("initial", 7), ("robomach", 8)],
-        ),
-    ];
+    let x = "path length [mm]";
+    let mut deviation =
+        line_chart("Deviation magnitude before and after", x, "|d| period mean [mm]", &data, &[("initial", 7), ("robomach", 8)]);
+    deviation
+        .add_series()
+        .set_name("tolerance")
+        .set_categories(("Before-After", 1, t, 2, t))
+        .set_values(("Before-After", 1, t + 1, 2, t + 1))
+        .set_format(ChartFormat::new().set_line(ChartLine::new().set_color("C00000").set_dash_type(ChartLineDashType::Dash)));
+    let charts = [line_chart("Feed rate along the toolpath", x, "feed [mm/min]", &data, &feeds), deviation];
     insert_charts(ws, 1, 7, &charts)
 }
+
+/// "Before-After" sheet column of the tolerance line's two points (right of the charts).
+const TOLERANCE_LINE_COLUMN: u16 = 24;
