@@ -939,3 +939,65 @@ fn simulate_ends_with_a_verdict_naming_the_out_of_tolerance_lines() {
     let banner = html.find("id=\"verdict\"").unwrap();
     assert!(banner < html.find("id=\"tables\"").unwrap() && html[banner..].contains("NOT IN TOLERANCE"));
 }
+
+/// Issue 13: a remedy's predicted effect is what the planner then sees. On the bracket with a
+/// tolerance feed cannot reach, `optimize` lists remedies in the workbook; the re-placement
+/// remedy (the robomach placement at the programmed feeds) must predict the count of points
+/// above the tolerance that `simulate` reports for the job with the written setup pasted in.
+#[test]
+fn the_replacement_remedy_predicts_what_simulate_reports() {
+    let out = scratch("remedies");
+    let quick = |t: String| {
+        t.replace("coarse_steps = [3, 3, 6, 2]", "coarse_steps = [2, 2, 3, 1]")
+            .replace("compensate = true", "compensate = false")
+            .replace("tolerance_mm = 0.15", "tolerance_mm = 0.14")
+            .replace("upper_tolerance_mm = 0.15", "upper_tolerance_mm = 0.14")
+            .replace("lower_limit_mm = 0.075", "lower_limit_mm = 0.07")
+    };
+    let job = bracket_variant(&out, "tight", &quick);
+    assert!(std::fs::read_to_string(&job).unwrap().contains("upper_tolerance_mm = 0.14"));
+    let o = robomach(&["optimize", job.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    let mut wb: Xlsx<_> = open_workbook(out.join("tight-optimize.xlsx")).unwrap();
+    let sheet = wb.worksheet_range("Trade-off").unwrap();
+    let rows: Vec<Vec<String>> = sheet.rows().map(|r| r.iter().map(|c| c.to_string()).collect()).collect();
+    let replaced = rows
+        .iter()
+        .find(|r| r[0].starts_with("re-place the part"))
+        .unwrap_or_else(|| panic!("a re-placement remedy (the plan stays out of tolerance): {rows:?}"));
+    let predicted: usize = replaced[2].parse().unwrap();
+    let as_programmed: usize = replaced[4]
+        .strip_prefix("as programmed: ")
+        .and_then(|d| d.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{replaced:?}"));
+    // The setup fragment, pasted into the job as its header says.
+    let setup = std::fs::read_to_string(out.join("tight-setup.toml")).unwrap();
+    let value = |key: &str| -> String {
+        setup.lines().find_map(|l| l.strip_prefix(&format!("{key} = "))).unwrap_or_else(|| panic!("{key} in {setup}")).to_string()
+    };
+    let placed = bracket_variant(&out, "placed", &|t| {
+        let t = quick(t);
+        let (head, rest) = t.split_once("[placement]").unwrap();
+        let rest = &rest[rest.find("\n[").unwrap()..];
+        let rest = rest.replacen("[path]\n", &format!("[path]\ntool_spin_deg = {}\n", value("tool_spin_deg")), 1);
+        format!(
+            "{head}[placement]\nx_mm = {}\ny_mm = {}\nz_mm = {}\nrotation_deg = {}\n{rest}",
+            value("x_mm"),
+            value("y_mm"),
+            value("z_mm"),
+            value("rotation_deg")
+        )
+    });
+    let o = robomach(&["simulate", placed.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    let line = stdout.lines().find(|l| l.contains("points above the 0.140 mm tolerance")).unwrap_or_else(|| panic!("{stdout}"));
+    let seen: usize = line.split(": ").nth(1).and_then(|s| s.split_whitespace().next()).unwrap().parse().unwrap();
+    // The fragment rounds the placement to 1 um and 1e-4 deg: at most a borderline point moves.
+    assert!(predicted.abs_diff(seen) <= 1, "remedy predicts {predicted}, simulate reports {seen}\n{stdout}");
+    assert!(seen > 0, "the remedy is for points feed cannot fix");
+    // The check discriminates: the re-placement changes the count (351 vs 422 when written).
+    assert!(seen + 10 < as_programmed, "re-placed {seen} vs as programmed {as_programmed}");
+}
