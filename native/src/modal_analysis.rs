@@ -124,7 +124,7 @@ fn stiffness_factor_eigen(k: &DMatrix<f64>, m: &DMatrix<f64>) -> Option<(Vec<f64
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::multibody_assembly::{DriveModel, RigidLinkAssembly};
     use crate::rigid_body_dynamics::RobotInertia;

@@ -7,6 +7,8 @@
 //!   Built from the user's per-direction form ([`DirectionalMode`]: frequency, damping, stiffness
 //!   [N/m], axis) or from any modal model ([`ToolPointModes::from_modal`]); its receptance
 //!   `G(i w) = sum phi phi^T / (w_n^2 - w^2 + 2 i zeta w_n w)` [m/N].
+//!   [`pose_tool_point_modes`]: the modes of the robot's linear model at a pose with the
+//!   spindle/holder/tool modes attached at its tool point (receptance coupling, section 8.1).
 //! - [`MillingCut`] ([`directional_coefficients`]): the cut (teeth, helix, entry/exit angles from
 //!   `a_e / D` and the milling mode, cutting coefficients K_t, K_n, K_a [N/m^2]) and its
 //!   directional coefficients, averaged over the tooth period or over any time interval.
@@ -36,7 +38,9 @@ pub mod tool_point_modes;
 pub mod zero_order_lobes;
 
 pub use directional_coefficients::MillingCut;
-pub use tool_point_modes::{CutAxis, DirectionalMode, ToolPointMode, ToolPointModes};
+pub use tool_point_modes::{
+    CutAxis, DirectionalMode, PoseToolPointModes, ToolPointMode, ToolPointModes, pose_tool_point_modes, robot_with_tool_model,
+};
 
 use serde::{Deserialize, Serialize};
 use std::fmt;

@@ -154,73 +154,123 @@ mod tests {
         ToolPointModes::from_modes(vec![mode(k1, e1), mode(k2, e2)]).expect("valid")
     }
 
-    /// Pan et al. Eq. 9 in closed form: with `K_e(a) = K - a K_t B_bar` (2 x 2, equal masses), the
-    /// undamped system flutters when `tr^2 - 4 det < 0`; tr and det are polynomials of degree 1
-    /// and 2 in `a`, so the onset is the smallest positive root of a quadratic; or, first, the
-    /// divergence where `det K_e(a) = 0` (a real eigenvalue through zero).
-    fn undamped_onset(k1: f64, k2: f64, theta: f64, cut: &MillingCut) -> f64 {
+    /// Two robot-like modes as [`robot_modes`], with mass-proportional damping `C = c M`
+    /// (modal damping `c` for every mode: `zeta_r = c / (2 w_r)`).
+    fn mass_damped_modes(k1: f64, k2: f64, theta: f64, c: f64) -> ToolPointModes {
+        let mut set = robot_modes(k1, k2, theta, 0.5);
+        for m in &mut set.modes {
+            m.damping_ratio = c / (2.0 * m.omega());
+        }
+        set
+    }
+
+    /// The onset in closed form for two modes of equal modal mass `m` with mass-proportional
+    /// damping `C = c M` (Pan et al. 2006 Eq. 9 with damping). In physical coordinates
+    /// `r'' + c r' + A(a) r = 0`, `A = (K - a K_t B_bar) / m` (2 x 2, the cut plane). Along an
+    /// eigenvector of `A` with eigenvalue `mu = p + i q` the motion is `s^2 + c s + mu = 0`,
+    /// whose roots lie in the left half plane iff `p > 0` and `q^2 < c^2 p` (Routh-Hurwitz for
+    /// complex coefficients: `Re sqrt(c^2/4 - mu) < c/2`). With `tr(a) = t0 - a t1` and
+    /// `det(a) = d0 - a d1 + a^2 d2` of `m A`:
+    /// - flutter (complex pair, `p = tr / 2m`, `q^2 = (det - tr^2 / 4) / m^2`):
+    ///   `det - tr^2/4 - c^2 m tr / 2 = 0`, a quadratic in `a`;
+    /// - divergence (a real eigenvalue through zero): `det(a) = 0`.
+    ///
+    /// The onset is the smallest positive root of either. For `c -> 0` it is the undamped
+    /// flutter point `tr^2 = 4 det`.
+    fn damped_onset(k1: f64, k2: f64, theta: f64, c: f64, cut: &MillingCut) -> f64 {
+        let m = 100.0; // as robot_modes
         let r = Matrix2::new(theta.cos(), -theta.sin(), theta.sin(), theta.cos());
         let k = r * Matrix2::new(k1, 0.0, 0.0, k2) * r.transpose();
         let b3 = cut.average_directional_matrix() * cut.k_t;
         let b = Matrix2::new(b3[(0, 0)], b3[(0, 1)], b3[(1, 0)], b3[(1, 1)]);
-        // tr(a) = t0 - a t1; det(a) = d0 - a d1 + a^2 d2
         let (t0, t1) = (k.trace(), b.trace());
         let d0 = k.determinant();
         let d2 = b.determinant();
         let d1 = k[(0, 0)] * b[(1, 1)] + k[(1, 1)] * b[(0, 0)] - k[(0, 1)] * b[(1, 0)] - k[(1, 0)] * b[(0, 1)];
-        // disc(a) = (t0 - a t1)^2 - 4 (d0 - a d1 + a^2 d2) = A a^2 + B a + C
-        let (qa, qb, qc) = (t1 * t1 - 4.0 * d2, -2.0 * t0 * t1 + 4.0 * d1, t0 * t0 - 4.0 * d0);
-        let disc = qb * qb - 4.0 * qa * qc;
-        let flutter = if disc < 0.0 {
-            f64::INFINITY
-        } else {
-            let roots = [(-qb - disc.sqrt()) / (2.0 * qa), (-qb + disc.sqrt()) / (2.0 * qa)];
-            roots.iter().copied().filter(|a| *a > 0.0).fold(f64::INFINITY, f64::min)
-        };
-        // divergence (a real eigenvalue of K_e turning negative): det(a) = d0 - a d1 + a^2 d2 = 0
-        let dd = d1 * d1 - 4.0 * d2 * d0;
-        let divergence = if dd < 0.0 {
-            f64::INFINITY
-        } else if d2.abs() < 1e-300 {
-            if d1 > 0.0 { d0 / d1 } else { f64::INFINITY }
-        } else {
-            [(d1 - dd.sqrt()) / (2.0 * d2), (d1 + dd.sqrt()) / (2.0 * d2)]
+        let smallest_positive_root = |qa: f64, qb: f64, qc: f64| -> f64 {
+            if qa.abs() < 1e-300 {
+                let a = -qc / qb;
+                return if a > 0.0 { a } else { f64::INFINITY };
+            }
+            let disc = qb * qb - 4.0 * qa * qc;
+            if disc < 0.0 {
+                return f64::INFINITY;
+            }
+            [(-qb - disc.sqrt()) / (2.0 * qa), (-qb + disc.sqrt()) / (2.0 * qa)]
                 .iter()
                 .copied()
                 .filter(|a| *a > 0.0)
                 .fold(f64::INFINITY, f64::min)
         };
+        // det - tr^2/4 - c^2 m tr/2 as A a^2 + B a + C
+        let h = 0.5 * c * c * m;
+        let flutter = smallest_positive_root(d2 - 0.25 * t1 * t1, -d1 + 0.5 * t0 * t1 + h * t1, d0 - 0.25 * t0 * t0 - h * t0);
+        let divergence = smallest_positive_root(d2, -d1, d0);
         flutter.min(divergence)
     }
 
+    /// Mass-proportional damping, light (c = 0.2 /s) and moderate (c = 2 % of the first mode's
+    /// circular frequency, times 2): the solver's onset (4 x 4 state eigenvalues, scan +
+    /// bisection) is the closed form of [`damped_onset`] at five feed orientations.
     #[test]
-    #[ignore = "open: at -60 deg the damped solver finds the onset 0.44 % below the closed form (1.4248 vs 1.4311 mm); not yet explained"]
-    fn lightly_damped_onset_matches_the_undamped_closed_form() {
+    fn mass_damped_onset_matches_the_closed_form() {
         let cut = benchmark_cut(0.5, MillingMode::Down);
         let (k1, k2) = (1.0e6, 1.6e6);
-        let mut found = 0;
+        let w1 = (k1 / 100.0f64).sqrt();
+        let mut onsets = Vec::new();
+        for c in [0.2, 2.0 * 0.02 * w1] {
+            for deg in [-60.0f64, -30.0, 0.0, 30.0, 60.0] {
+                let theta = deg.to_radians();
+                let oracle = damped_onset(k1, k2, theta, c, &cut);
+                let check = mode_coupling_check(&mass_damped_modes(k1, k2, theta, c), &cut, 0.1e-3, 50e-3, 1e-8).expect("check");
+                if oracle < 50e-3 {
+                    onsets.push(oracle);
+                    assert!(
+                        (check.critical_depth - oracle).abs() < 1e-4 * oracle + 2e-8,
+                        "c {c}, {deg} deg: {} vs {oracle}",
+                        check.critical_depth
+                    );
+                } else {
+                    assert!(check.critical_depth.is_infinite(), "c {c}, {deg} deg: {} vs {oracle}", check.critical_depth);
+                }
+                // principal directions as built
+                assert!((check.principal_stiffness[0] - k1).abs() < 1e-6 * k1);
+                assert!((check.principal_stiffness[1] - k2).abs() < 1e-6 * k2);
+                let d = (check.compliant_direction_angle - theta).rem_euclid(PI);
+                assert!(d.min(PI - d) < 1e-9, "{deg}");
+            }
+        }
+        // the feed direction relative to the principal directions matters
+        let (lo, hi) = onsets.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &a| (l.min(a), h.max(a)));
+        assert!(onsets.len() >= 2 && hi > 1.5 * lo, "{onsets:?}");
+    }
+
+    /// Equal damping ratios (`C` not proportional to `M`): the vanishing-damping limit of the
+    /// onset is not the undamped flutter point but lies below it (Ziegler-Bottema
+    /// destabilization paradox of non-conservative systems; Kirillov, *Nonconservative
+    /// Stability Problems of Modern Physics*, 2013, chapter 1): at -60 deg, 1.4248 mm against
+    /// the undamped 1.4311 mm whatever the size of zeta. The solver never reports an onset above
+    /// the undamped one, and with mass-proportional damping of the same size it meets it.
+    #[test]
+    fn equal_damping_ratios_couple_no_later_than_the_undamped_system() {
+        let cut = benchmark_cut(0.5, MillingMode::Down);
+        let (k1, k2) = (1.0e6, 1.6e6);
         for deg in [-60.0f64, -30.0, 0.0, 30.0, 60.0] {
             let theta = deg.to_radians();
-            let oracle = undamped_onset(k1, k2, theta, &cut);
-            let check = mode_coupling_check(&robot_modes(k1, k2, theta, 1e-7), &cut, 0.1e-3, 50e-3, 1e-8).expect("check");
-            if oracle.is_finite() && oracle < 50e-3 {
-                found += 1;
+            let undamped = damped_onset(k1, k2, theta, 0.0, &cut);
+            let tiny = mode_coupling_check(&robot_modes(k1, k2, theta, 1e-7), &cut, 0.1e-3, 50e-3, 1e-8).expect("check");
+            if undamped.is_finite() && undamped < 50e-3 {
+                assert!(tiny.critical_depth <= undamped * (1.0 + 1e-6) + 2e-8, "{deg}: {} vs {undamped}", tiny.critical_depth);
+                assert!(tiny.critical_depth > 0.98 * undamped, "{deg}: {} vs {undamped}", tiny.critical_depth);
+                let proportional =
+                    mode_coupling_check(&mass_damped_modes(k1, k2, theta, 1e-5), &cut, 0.1e-3, 50e-3, 1e-8).expect("check");
                 assert!(
-                    (check.critical_depth - oracle).abs() < 2e-3 * oracle + 2e-8,
-                    "{deg}: {} vs {oracle}",
-                    check.critical_depth
+                    (proportional.critical_depth - undamped).abs() < 1e-4 * undamped,
+                    "{deg}: {} vs {undamped}",
+                    proportional.critical_depth
                 );
-            } else {
-                assert!(check.critical_depth.is_infinite(), "{deg}: {}", check.critical_depth);
             }
-            // principal directions as built
-            assert!((check.principal_stiffness[0] - k1).abs() < 1e-6 * k1);
-            assert!((check.principal_stiffness[1] - k2).abs() < 1e-6 * k2);
-            let d = (check.compliant_direction_angle - theta).rem_euclid(PI);
-            assert!(d.min(PI - d) < 1e-9, "{deg}");
         }
-        // the feed direction matters: some orientations couple, some do not
-        assert!(found >= 1 && found < 5, "{found} of 5 orientations couple");
     }
 
     #[test]
