@@ -156,6 +156,23 @@ enum Command {
         #[arg(long, default_value = "robomach-out/frf")]
         out: PathBuf,
     },
+    /// Chatter stability lobes of one operation at one pose (zero-order and full discretization,
+    /// planned point marked); writes lobes.csv, lobes.xlsx, lobes.html.
+    #[command(allow_negative_numbers = true)]
+    Lobes {
+        #[command(flatten)]
+        model: DynamicModelArgs,
+        /// Take the pose and feed direction of this toolpath point of the job (1-based, as in the
+        /// points CSV) instead of --q-deg.
+        #[arg(long)]
+        point: Option<usize>,
+        /// Which [[operation]] of the job gives the cut (1-based; with --point: the point's).
+        #[arg(long, default_value_t = 1)]
+        operation: usize,
+        /// Output directory.
+        #[arg(long, default_value = "robomach-out/lobes")]
+        out: PathBuf,
+    },
     /// Write the Excel interchange (time, joint angles, forces; plus predicted deviations) of a
     /// robot program or toolpath of any dialect, with a job's robot, cell, tool and material.
     ExportExcel {
@@ -323,6 +340,9 @@ fn main() -> ExitCode {
         Command::Frf { model, f_min_hz, f_max_hz, points, log, out } => {
             cli::frf::run(&model.options(), &robomach_postproc::pipeline::modal::Sweep { f_min_hz, f_max_hz, points, log }, &out)
                 .map(Into::into)
+        }
+        Command::Lobes { model, point, operation, out } => {
+            cli::lobes::run(&model.options(), point, operation, &out).map(Into::into)
         }
         Command::ExportExcel { program, job, out, operation, allow_unreachable } => {
             cli::export_excel::run(&program, &job, out.as_deref(), operation, allow_unreachable)

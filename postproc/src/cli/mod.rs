@@ -8,6 +8,7 @@ pub mod demo;
 pub mod dynamic_model_options;
 pub mod export_excel;
 pub mod frf;
+pub mod lobes;
 pub mod materials;
 pub mod modes;
 pub mod optimize;

@@ -7,6 +7,7 @@ pub mod deviation_tables;
 pub mod dynamic_files;
 pub mod html_report;
 pub mod interchange_workbook;
+pub mod lobe_diagram;
 pub mod modal_tables;
 pub mod optimize_files;
 pub mod programs;

@@ -26,6 +26,7 @@ pub mod program_edits;
 pub mod report_maps;
 pub mod rewrite;
 pub mod simulate;
+pub mod stability_lobes;
 pub mod stiffness;
 pub mod toolpath;
 pub mod verdict;
