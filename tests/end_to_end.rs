@@ -634,3 +634,164 @@ fn cam_adapter_writes_results_beside_the_programs_and_keeps_the_originals() {
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
     assert!(stderr.contains("robomach.toml"), "names the settings file: {stderr}");
 }
+
+/// The motions of a program read from disk, for comparing two readings of the same program.
+fn motions_of(path: &Path) -> Vec<robomach_postproc::nc::Motion> {
+    let options = robomach_postproc::nc::NcOptions::default();
+    robomach_postproc::nc::registry::read_program(path, &options).unwrap_or_else(|e| panic!("{}: {e}", path.display())).motions
+}
+
+/// Same target within the programs' formatting precision (0.001 mm, 0.0001 deg).
+fn same_target(a: &robomach_postproc::nc::Target, b: &robomach_postproc::nc::Target) -> bool {
+    use robomach_postproc::nc::Target;
+    match (a, b) {
+        (Target::Pose { pose: p, .. }, Target::Pose { pose: q, .. }) => {
+            (p.translation.vector - q.translation.vector).norm() < 1e-6 && p.rotation.angle_to(&q.rotation) < 1e-5
+        }
+        (Target::Joints(p), Target::Joints(q)) => p.iter().zip(q.iter()).all(|(x, y)| (x - y).abs() < 1e-5),
+        (Target::ToolAxis { position: p, axis: u }, Target::ToolAxis { position: q, axis: v }) => {
+            (p - q).norm() < 1e-6 && u.angle(v) < 1e-5
+        }
+        _ => false,
+    }
+}
+
+#[test]
+fn paged_output_of_every_paging_dialect_reads_back_to_the_same_motions() {
+    // INFORM, Fanuc LS, KRL, RAPID and G-code page (nc/*/paging.rs); APT CLDATA does not.
+    let cases = [
+        ("inform/FACE.JBI", "60"),
+        ("fanuc/POCKET_FINISH.LS", "40"),
+        ("krl/POCKET_MILL.src", "40"),
+        ("rapid/SurfaceFinish.mod", "300"),
+        ("gcode/impeller-5axis.nc", "60"),
+    ];
+    for (sample, lines) in cases {
+        let dir = scratch(&format!("pages-{}", sample.replace('/', "-")));
+        let path = root().join("samples").join(sample);
+        let out = dir.join("pages");
+        let o = robomach(&["rewrite", path.to_str().unwrap(), "--max-lines-per-page", lines, "-o", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{sample}: {:?}", text(&o));
+        let pages = std::fs::read_dir(&out).unwrap().count();
+        let before = motions_of(&path);
+        let main = out.join(path.file_name().unwrap());
+        let after = motions_of(&main);
+        assert!(pages > 2, "{sample}: paged into {pages} files");
+        assert!(!before.is_empty(), "{sample}");
+        assert_eq!(before.len(), after.len(), "{sample}: the pages read back with the main program");
+        for (k, (a, b)) in before.iter().zip(&after).enumerate() {
+            assert!(same_target(&a.target, &b.target), "{sample}: motion {k}: {:?} vs {:?}", a.target, b.target);
+            assert_eq!(a.feed, b.feed, "{sample}: motion {k}");
+        }
+    }
+}
+
+#[test]
+fn a_missing_page_is_reported_with_its_call() {
+    for (sample, lines, page, callee) in
+        [("krl/POCKET_MILL.src", "40", "POCKET_MILL_2.src", "POCKET_MILL_2"), ("rapid/SurfaceFinish.mod", "300", "", "")]
+    {
+        let dir = scratch(&format!("missing-page-{}", sample.replace('/', "-")));
+        let path = root().join("samples").join(sample);
+        let out = dir.join("pages");
+        let o = robomach(&["rewrite", path.to_str().unwrap(), "--max-lines-per-page", lines, "-o", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{sample}: {:?}", text(&o));
+        // RAPID: the second page module (its file name and PROC are the writer's).
+        let (page, callee) = if page.is_empty() {
+            let mut mods: Vec<String> = std::fs::read_dir(&out)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .filter(|n| n != path.file_name().unwrap().to_str().unwrap())
+                .collect();
+            mods.sort();
+            let page = mods[0].clone();
+            let text = std::fs::read_to_string(out.join(&page)).unwrap();
+            let proc_line = text.lines().find(|l| l.trim_start().starts_with("PROC ")).unwrap();
+            let callee = proc_line.trim_start()[5..].split('(').next().unwrap().trim().to_string();
+            (page, callee)
+        } else {
+            (page.to_string(), callee.to_string())
+        };
+        std::fs::remove_file(out.join(&page)).unwrap();
+        let main = out.join(path.file_name().unwrap());
+        let options = robomach_postproc::nc::NcOptions::default();
+        let p = robomach_postproc::nc::registry::read_program(&main, &options).unwrap();
+        let w = p
+            .warnings
+            .iter()
+            .find(|w| w.message.contains(&callee))
+            .unwrap_or_else(|| panic!("{sample}: a warning names {callee}: {:?}", p.warnings));
+        assert!(w.line > 0 && w.column > 0 && w.file.ends_with(main.file_name().unwrap().to_str().unwrap()), "{w}");
+        // and the command that reads it says so
+        let o = robomach(&["rewrite", main.to_str().unwrap(), "--feed-scale", "0.9", "-o", dir.join("again").to_str().unwrap()]);
+        assert!(text(&o).0.contains(&callee) || text(&o).1.contains(&callee), "{sample}: {:?}", text(&o));
+    }
+}
+
+#[test]
+fn krl_config_dat_is_read_beside_the_program_or_given() {
+    let dir = scratch("config-dat");
+    let src = root().join("samples/krl/FACE_ILF.src");
+    // Beside the program (samples/krl/$config.dat): reads, rewrites and simulates.
+    let out = dir.join("out");
+    let o = robomach(&["rewrite", src.to_str().unwrap(), "--feed-scale", "0.9", "-o", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let before = motions_of(&src);
+    assert!(before.len() > 3, "FACE_ILF moves: {}", before.len());
+    let after = motions_of(&out.join("FACE_ILF.src"));
+    assert_eq!(before.len(), after.len());
+    let job = root().join("samples/jobs/bracket.toml");
+    let o = robomach(&["export-excel", src.to_str().unwrap(), "--job", job.to_str().unwrap(), "-o", dir.join("face.xlsx").to_str().unwrap()]);
+    assert!(o.status.success(), "simulates: {:?}", text(&o));
+    // Without it (a copy of the program alone): an error that names $config.dat ...
+    let alone = dir.join("alone");
+    std::fs::create_dir_all(&alone).unwrap();
+    for f in ["FACE_ILF.src", "FACE_ILF.dat"] {
+        std::fs::copy(root().join("samples/krl").join(f), alone.join(f)).unwrap();
+    }
+    let o = robomach(&["rewrite", alone.join("FACE_ILF.src").to_str().unwrap(), "--feed-scale", "0.9", "-o", dir.join("x").to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).1.contains("$config.dat"), "{:?}", text(&o));
+    // ... and --config-dat supplies it, under any name.
+    let config = dir.join("controller-config.dat");
+    std::fs::copy(root().join("samples/krl/$config.dat"), &config).unwrap();
+    let o = robomach(&[
+        "rewrite",
+        alone.join("FACE_ILF.src").to_str().unwrap(),
+        "--config-dat",
+        config.to_str().unwrap(),
+        "--feed-scale",
+        "0.9",
+        "-o",
+        dir.join("y").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert_eq!(
+        std::fs::read_to_string(dir.join("y/FACE_ILF.src")).unwrap(),
+        std::fs::read_to_string(out.join("FACE_ILF.src")).unwrap()
+    );
+}
+
+#[test]
+fn output_paths_mean_the_same_for_one_file_and_for_many() {
+    let dir = scratch("output-paths");
+    let krl = root().join("samples/krl/POCKET_MILL.src");
+    let gcode = root().join("samples/gcode/bracket-finish.nc");
+    // A path ending in / or without an extension is a directory, created with its parents.
+    for (program, out) in [(&krl, dir.join("a/krl/")), (&gcode, dir.join("a/gcode/")), (&gcode, dir.join("b/gcode"))] {
+        let o = robomach(&["rewrite", program.to_str().unwrap(), "--feed-scale", "0.9", "-o", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{:?}", text(&o));
+        assert!(out.join(program.file_name().unwrap()).is_file(), "{}", out.display());
+    }
+    // A file path: a one-file program is written there (its folder created) ...
+    let file = dir.join("c/new.nc");
+    let o = robomach(&["rewrite", gcode.to_str().unwrap(), "--feed-scale", "0.9", "-o", file.to_str().unwrap()]);
+    assert!(o.status.success() && file.is_file(), "{:?}", text(&o));
+    // ... a program of several files is refused, nothing written.
+    let file = dir.join("d/new.src");
+    let o = robomach(&["rewrite", krl.to_str().unwrap(), "--feed-scale", "0.9", "-o", file.to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).1.contains("expected a directory"), "{:?}", text(&o));
+    assert!(!dir.join("d").exists());
+    // No temp directory or file is left beside the outputs.
+    let left: Vec<String> = std::fs::read_dir(dir.join("a")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert!(left.iter().all(|n| !n.starts_with('.')), "{left:?}");
+}

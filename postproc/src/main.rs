@@ -155,6 +155,10 @@ enum Command {
         /// Which [[operation]] of the job gives the cutting conditions (1-based).
         #[arg(long, default_value_t = 1)]
         operation: usize,
+        /// KRL: the controller's $config.dat (default: the job's [program] krl_config_dat, else
+        /// the one beside the program).
+        #[arg(long)]
+        config_dat: Option<PathBuf>,
     },
     /// List the built-in work materials.
     Materials,
@@ -203,7 +207,13 @@ struct RewriteArgs {
     /// Split into pages (a main program calling them) above this many lines per file.
     #[arg(long)]
     max_lines_per_page: Option<usize>,
-    /// Output file, or directory for multi-file programs (never the original's).
+    /// KRL: the controller's $config.dat (default: the job's [program] krl_config_dat, else the
+    /// one beside the program).
+    #[arg(long)]
+    config_dat: Option<PathBuf>,
+    /// Output directory (an existing one, or a path ending in / or without an extension:
+    /// created, all files written or none), or output file for a one-file program (never the
+    /// original's).
     #[arg(short = 'o', long)]
     out: Option<PathBuf>,
     /// Overwrite the original files, writing a backup (.bak) of each first.
@@ -229,6 +239,7 @@ impl RewriteArgs {
             },
             out: self.out,
             in_place: self.in_place,
+            config_dat: self.config_dat,
         })
     }
 }
@@ -290,8 +301,8 @@ fn main() -> ExitCode {
         Command::Frf { model, f_min_hz, f_max_hz, points, log, out } => {
             cli::frf::run(&model.options(), &robomach_postproc::pipeline::modal::Sweep { f_min_hz, f_max_hz, points, log }, &out)
         }
-        Command::ExportExcel { program, job, out, operation } => {
-            cli::export_excel::run(&program, &job, out.as_deref(), operation)
+        Command::ExportExcel { program, job, out, operation, config_dat } => {
+            cli::export_excel::run(&program, &job, out.as_deref(), operation, config_dat.as_deref())
         }
         Command::Materials => cli::materials::run(),
         Command::Cam { files, settings, in_place } => {

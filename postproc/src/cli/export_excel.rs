@@ -8,12 +8,16 @@ use crate::pipeline::interchange_export::{already_interchange, export_program};
 use std::path::Path;
 
 /// Export `program` with the settings of the job file `job_path` and its operation `operation`
-/// (1-based) to `out` (default: `PROGRAM-interchange.xlsx` beside the program).
-pub fn run(program: &Path, job_path: &Path, out: Option<&Path>, operation: usize) -> Result<String, String> {
+/// (1-based) to `out` (default: `PROGRAM-interchange.xlsx` beside the program); a KRL program
+/// with the controller's `config_dat` (default: the job's, else the one beside the program).
+pub fn run(program: &Path, job_path: &Path, out: Option<&Path>, operation: usize, config_dat: Option<&Path>) -> Result<String, String> {
     if operation == 0 {
         return Err("--operation: expected the 1-based number of an [[operation]] of the job, got 0".into());
     }
-    let job = load_job(job_path)?;
+    let mut job = load_job(job_path)?;
+    if let Some(c) = config_dat {
+        job.nc_options.krl_config_dat = Some(c.to_path_buf());
+    }
     let out = out.map(Path::to_path_buf).unwrap_or_else(|| default_output(program));
     if out.canonicalize().ok().is_some_and(|o| program.canonicalize().ok() == Some(o)) {
         return Err(format!("{}: the output would overwrite the program: expected another -o", out.display()));

@@ -24,6 +24,8 @@ pub struct RewriteRequest {
     pub out: Option<PathBuf>,
     /// Overwrite the original files (each backed up first).
     pub in_place: bool,
+    /// KRL `$config.dat` (overrides the job's and the one beside the program).
+    pub config_dat: Option<PathBuf>,
 }
 
 /// Run `robomach rewrite` (job files read with `load_job`); returns the text the CLI prints.
@@ -41,7 +43,10 @@ pub fn run(req: &RewriteRequest, load_job: &dyn Fn(&Path) -> Result<Job, String>
     };
     req.edits.validate()?;
     let job = req.job.as_deref().map(load_job).transpose()?;
-    let options = job.as_ref().map_or_else(NcOptions::default, |j| j.nc_options.clone());
+    let mut options = job.as_ref().map_or_else(NcOptions::default, |j| j.nc_options.clone());
+    if let Some(c) = &req.config_dat {
+        options.krl_config_dat = Some(c.clone());
+    }
     let program = read_program(&req.program, &options).map_err(|e| e.to_string())?;
     let edits = rewrite_edits(&program, &req.program, job.as_ref(), &options, &req.edits)?;
     let files = rewrite_program(&program, &edits, &options).map_err(|e| e.to_string())?;
@@ -55,6 +60,10 @@ pub fn run(req: &RewriteRequest, load_job: &dyn Fn(&Path) -> Result<Job, String>
         program.motions.len(),
         program.files.len()
     );
+    for w in &program.warnings {
+        // the diagnostic's first line: file:line:col: warning: message
+        let _ = writeln!(t, "  {}", w.to_string().lines().next().unwrap_or_default());
+    }
     if !edits.feeds.is_empty() {
         let _ = writeln!(t, "  new feeds: {} cutting motions", edits.feeds.len());
     }

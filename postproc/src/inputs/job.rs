@@ -114,6 +114,9 @@ pub struct ProgramSpec {
     pub g93: Option<String>,
     /// Length unit of a program that does not select one: "mm" (default) or "inch".
     pub default_units: Option<String>,
+    /// KRL: the controller's `$config.dat`, relative to the job file (default: the one beside
+    /// the program, if any).
+    pub krl_config_dat: Option<PathBuf>,
 }
 
 /// `[optimize]`: placement search, feed scheduling and compensation settings.
@@ -786,7 +789,7 @@ impl Job {
             });
         }
         let optimize = optimize_settings(&raw.optimize, tolerance)?;
-        let nc_options = nc_options(&raw.program, chord_tolerance)?;
+        let nc_options = nc_options(&raw.program, chord_tolerance, base_dir)?;
         let output_dir = base_dir.join(raw.output.directory.clone().unwrap_or_else(|| PathBuf::from("robomach-out")));
         Ok(Job {
             source: file.to_path_buf(),
@@ -819,8 +822,9 @@ impl Job {
 }
 
 /// The controller settings of a `[program]` table and the arc chord tolerance [m] (the job's
-/// `[path] chord_tolerance_mm`); errors name the key.
-pub fn nc_options(p: &ProgramSpec, chord_tolerance: f64) -> Result<crate::nc::NcOptions, String> {
+/// `[path] chord_tolerance_mm`; the settings' relative paths are relative to `base_dir`);
+/// errors name the key.
+pub fn nc_options(p: &ProgramSpec, chord_tolerance: f64, base_dir: &Path) -> Result<crate::nc::NcOptions, String> {
     use crate::nc::{InformSpeedUnit, InverseTimeUnit, NcOptions};
     let inform_speed_unit = match p.inform_speed_unit.as_deref().unwrap_or("mm/s") {
         "mm/s" => InformSpeedUnit::MillimetresPerSecond,
@@ -849,6 +853,7 @@ pub fn nc_options(p: &ProgramSpec, chord_tolerance: f64) -> Result<crate::nc::Nc
         chord_tolerance,
         fanuc_frame_register: p.fanuc_frame_register,
         default_units_inch,
+        krl_config_dat: p.krl_config_dat.as_ref().map(|c| base_dir.join(c)),
     })
 }
 

@@ -218,6 +218,10 @@ pub struct NcOptions {
     /// Length unit of a program that does not select one (G-code before any G20/G21/G70/G71,
     /// an APT CLDATA file without UNITS): inch if true, mm if false (default).
     pub default_units_inch: bool,
+    /// KRL: the controller's `$config.dat` (global points and data sets such as `XHOME`,
+    /// `FHOME`, `PDEFAULT`) to read with a `.src` program; `None` (default) reads a
+    /// `$config.dat` beside the program when there is one ([`registry::read_program`]).
+    pub krl_config_dat: Option<PathBuf>,
 }
 
 /// Unit of INFORM `V=`.
@@ -247,6 +251,7 @@ impl Default for NcOptions {
             chord_tolerance: 0.01e-3,
             fanuc_frame_register: None,
             default_units_inch: false,
+            krl_config_dat: None,
         }
     }
 }

@@ -136,6 +136,30 @@ fn cutting_feed(m: &Motion, length: f64) -> Option<f64> {
     }
 }
 
+/// The TCP feed [m/s] of every cutting motion (by index) as [`motions_to_toolpath`] gives it,
+/// without sampling the path: when every motion that may cut states a TCP speed. `None` when
+/// a feed depends on the path length (inverse time, duration): then only the toolpath knows it.
+/// The first motion of a program that does not start at a known point (all but G-code) is the
+/// approach to the start and does not cut.
+pub fn cutting_tcp_feeds(program: &NcProgram) -> Option<Vec<(usize, f64)>> {
+    let mut out = Vec::new();
+    let skip = usize::from(program.dialect != DialectKind::Gcode);
+    for (i, m) in program.motions.iter().enumerate().skip(skip) {
+        if matches!(m.interpolation, Interpolation::Rapid | Interpolation::Joint) {
+            continue;
+        }
+        match m.feed {
+            Feed::InverseTime(f) if f > 0.0 => return None,
+            Feed::Duration(t) if t > 0.0 => return None,
+            _ => {}
+        }
+        if let Some(v) = cutting_feed(m, 0.0) {
+            out.push((i, v));
+        }
+    }
+    Some(out)
+}
+
 /// Circle through three points: centre, radius, unit normal (right-handed a -> b -> c); `None`
 /// when the points are (nearly) collinear.
 fn circle_through(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>) -> Option<(Vector3<f64>, f64, Vector3<f64>)> {

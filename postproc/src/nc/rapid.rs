@@ -87,7 +87,7 @@ use crate::diagnostics::Diagnostics;
 use nalgebra::Isometry3;
 
 pub use read::{MAX_ERRORS, MAX_WARNINGS};
-pub use walk::{MAX_CALL_DEPTH, MAX_MOTIONS, PREDEFINED_SPEEDS};
+pub use walk::{MAX_CALL_DEPTH, MAX_MOTIONS, NON_CALL_WORDS, PREDEFINED_SPEEDS};
 
 /// ABB RAPID as an [`NcDialect`].
 #[derive(Debug, Clone, Copy, Default)]

@@ -114,20 +114,31 @@ fn sync_dir(dir: &Path) {
     }
 }
 
-/// Writes `path` atomically: `write` fills a buffered temp file in the same directory, which is
-/// then flushed, fsynced and renamed over `path`. On any error (from `write` or the file system)
-/// the temp file is removed and `path` is left as it was.
-pub fn write_atomic(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) -> io::Result<()> {
+/// A temp file beside `path` filled by `write`, flushed and fsynced (removed on error).
+fn write_temp(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) -> io::Result<PathBuf> {
     let (temp, file) = create_temp(path)?;
     let result = (|| {
         let mut w = BufWriter::new(file);
         write(&mut w)?;
         w.flush()?;
         let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        drop(file);
-        fs::rename(&temp, path)
+        file.sync_all()
     })();
+    match result {
+        Ok(()) => Ok(temp),
+        Err(e) => {
+            let _ = fs::remove_file(&temp);
+            Err(e)
+        }
+    }
+}
+
+/// Writes `path` atomically: `write` fills a buffered temp file in the same directory, which is
+/// then flushed, fsynced and renamed over `path`. On any error (from `write` or the file system)
+/// the temp file is removed and `path` is left as it was.
+pub fn write_atomic(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) -> io::Result<()> {
+    let temp = write_temp(path, write)?;
+    let result = fs::rename(&temp, path);
     match result {
         Ok(()) => {
             sync_dir(parent_dir(path));
@@ -143,6 +154,124 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> io:
 /// Writes `bytes` to `path` atomically (see [`write_atomic`]).
 pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> io::Result<()> {
     write_atomic(path, |w| w.write_all(bytes))
+}
+
+/// Writes a set of files (`(file name, bytes)`) into the directory `dir` all or nothing: a
+/// reader never sees some files of the set new and others old or missing, and a failed write
+/// leaves `dir` as it was.
+/// - `dir` missing: the files go into a new sibling temp directory `.{dir}.tmp-{pid}-{n}`,
+///   which is renamed to `dir` in one step (its parent directories are created).
+/// - `dir` existing (other files in it are kept): every file is first written in full to a
+///   temp file in `dir` and fsynced; only when all are on disk are they swapped in, each old
+///   file moved aside and the new one renamed to its name; if a rename fails, the files
+///   swapped so far get their old bytes back and the error names the file.
+pub fn write_atomic_set(dir: &Path, files: &[(&str, &[u8])]) -> io::Result<()> {
+    if !dir.exists() {
+        let parent = parent_dir(dir);
+        fs::create_dir_all(parent)?;
+        let temp = create_temp_dir(dir)?;
+        let result = (|| {
+            for (name, bytes) in files {
+                let path = temp.join(name);
+                let mut f = File::create(&path)?;
+                f.write_all(bytes)?;
+                f.sync_all()?;
+            }
+            sync_dir(&temp);
+            fs::rename(&temp, dir)
+        })();
+        return match result {
+            Ok(()) => {
+                sync_dir(parent);
+                Ok(())
+            }
+            Err(e) => {
+                let _ = fs::remove_dir_all(&temp);
+                Err(e)
+            }
+        };
+    }
+    if let Some((name, _)) = files.iter().find(|(n, _)| dir.join(n).is_dir()) {
+        return Err(io::Error::new(io::ErrorKind::IsADirectory, format!("{}: is a directory", dir.join(name).display())));
+    }
+    let mut staged: Vec<(PathBuf, PathBuf)> = Vec::with_capacity(files.len());
+    let remove_staged = |staged: &[(PathBuf, PathBuf)]| {
+        for (t, _) in staged {
+            let _ = fs::remove_file(t);
+        }
+    };
+    for (name, bytes) in files {
+        let target = dir.join(name);
+        match write_temp(&target, |w| w.write_all(bytes)) {
+            Ok(temp) => staged.push((temp, target)),
+            Err(e) => {
+                remove_staged(&staged);
+                return Err(e);
+            }
+        }
+    }
+    // Swap in: each old file is moved aside first, so that a failed rename can be undone.
+    let mut done: Vec<(PathBuf, Option<PathBuf>)> = Vec::with_capacity(staged.len());
+    let mut failure = None;
+    for (temp, target) in &staged {
+        let aside = if target.exists() {
+            match create_temp(target).and_then(|(p, _)| fs::rename(target, &p).map(|()| p)) {
+                Ok(p) => Some(p),
+                Err(e) => {
+                    failure = Some((target.clone(), e));
+                    break;
+                }
+            }
+        } else {
+            None
+        };
+        if let Err(e) = fs::rename(temp, target) {
+            if let Some(a) = &aside {
+                let _ = fs::rename(a, target);
+            }
+            failure = Some((target.clone(), e));
+            break;
+        }
+        done.push((target.clone(), aside));
+    }
+    if let Some((target, e)) = failure {
+        for (t, aside) in done.iter().rev() {
+            match aside {
+                Some(a) => {
+                    let _ = fs::rename(a, t);
+                }
+                None => {
+                    let _ = fs::remove_file(t);
+                }
+            }
+        }
+        remove_staged(&staged);
+        return Err(io::Error::new(e.kind(), format!("{}: {e}", target.display())));
+    }
+    for (_, aside) in &done {
+        if let Some(a) = aside {
+            let _ = fs::remove_file(a);
+        }
+    }
+    sync_dir(dir);
+    Ok(())
+}
+
+/// Creates a new empty directory `.{dir}.tmp-{pid}-{n}` beside `dir`.
+fn create_temp_dir(dir: &Path) -> io::Result<PathBuf> {
+    let name = dir.file_name().ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "the path has no directory name"))?;
+    let pid = std::process::id();
+    let mut last_err = None;
+    for _ in 0..TEMP_ATTEMPTS {
+        let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
+        let temp = parent_dir(dir).join(format!(".{}.tmp-{pid}-{n}", name.to_string_lossy()));
+        match fs::create_dir(&temp) {
+            Ok(()) => return Ok(temp),
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => last_err = Some(e),
+            Err(e) => return Err(e),
+        }
+    }
+    Err(last_err.unwrap_or_else(|| io::Error::other("cannot create a temporary directory")))
 }
 
 /// Serializes `workbook` to memory and writes it to `path` atomically. Errors name the path.
@@ -170,6 +299,36 @@ pub(crate) mod tests {
             fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
         v.sort();
         v
+    }
+
+    #[test]
+    fn a_set_of_files_is_written_all_or_nothing() {
+        let dir = test_dir("set");
+        // A missing directory: created with every file in one rename, nothing else left.
+        let out = dir.join("pages");
+        write_atomic_set(&out, &[("A.src", b"new a"), ("A.dat", b"new dat")]).unwrap();
+        assert_eq!(entries(&out), ["A.dat", "A.src"]);
+        assert_eq!(fs::read(out.join("A.src")).unwrap(), b"new a");
+        assert_eq!(entries(&dir), ["pages"]);
+        // A missing directory and a file that cannot be written: no directory, no temp.
+        let bad = dir.join("bad");
+        assert!(write_atomic_set(&bad, &[("ok.txt", b"x"), ("no/such/folder.txt", b"y")]).is_err());
+        assert!(!bad.exists());
+        assert_eq!(entries(&dir), ["pages"]);
+        // An existing directory where the second file cannot be written (a non-empty folder
+        // holds its name): the first keeps its old bytes, no temp file is left, other files stay.
+        fs::write(out.join("keep.txt"), b"mine").unwrap();
+        fs::create_dir_all(out.join("A.dat").with_extension("blocked").join("x")).unwrap();
+        let r = write_atomic_set(&out, &[("A.src", b"newer a"), ("A.blocked", b"z")]);
+        assert!(r.is_err());
+        assert_eq!(fs::read(out.join("A.src")).unwrap(), b"new a", "nothing of the set is replaced");
+        assert_eq!(entries(&out), ["A.blocked", "A.dat", "A.src", "keep.txt"]);
+        // and a good set replaces the old files, keeping the others
+        write_atomic_set(&out, &[("A.src", b"newest a"), ("A.dat", b"newest dat")]).unwrap();
+        assert_eq!(fs::read(out.join("A.dat")).unwrap(), b"newest dat");
+        assert_eq!(fs::read(out.join("keep.txt")).unwrap(), b"mine");
+        assert_eq!(entries(&out), ["A.blocked", "A.dat", "A.src", "keep.txt"]);
+        fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

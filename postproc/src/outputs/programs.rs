@@ -10,7 +10,7 @@
 
 use crate::inputs::job_inputs::{JobInputs, OperationInput};
 use crate::nc::{NcProgram, SourceFile};
-use crate::outputs::atomic_write::write_atomic_bytes;
+use crate::outputs::atomic_write::{write_atomic_bytes, write_atomic_set};
 use crate::pipeline::program_edits::PlanPrograms;
 use robomach::toolpath::{ClPoint, MotionKind};
 use std::fmt::Write as _;
@@ -19,9 +19,10 @@ use std::path::{Path, PathBuf};
 /// Where rewritten files go.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Destination<'a> {
-    /// A file (a path with an extension, for a single-file result) or a directory (an existing
-    /// one, a path without extension, or whenever the result has several files; created if
-    /// missing; files keep their names). Never one of the program's own files.
+    /// A directory (an existing one, a path ending in `/` or a path without an extension;
+    /// created if missing; files keep their names; all files written or none) or a file (any
+    /// other path, only for a one-file program; its folder created if missing). Never one of
+    /// the program's own files.
     Output(&'a Path),
     /// Over the original files, each backed up first; only changed and new files are written.
     InPlace,
@@ -104,9 +105,15 @@ pub fn write_rewritten(
         }
         Destination::Output(target) => {
             let as_dir = target.is_dir()
-                || rewritten.len() > 1
                 || target.extension().is_none()
                 || target.as_os_str().to_string_lossy().ends_with(['/', '\\']);
+            if !as_dir && rewritten.len() > 1 {
+                return Err(format!(
+                    "{}: the rewritten program has {} files: expected a directory for -o (an existing one, a path ending in / or a path without an extension)",
+                    target.display(),
+                    rewritten.len()
+                ));
+            }
             let mut targets: Vec<PathBuf> = Vec::with_capacity(rewritten.len());
             for f in rewritten {
                 let p = if as_dir { target.join(file_name_of(f)) } else { target.to_path_buf() };
@@ -122,11 +129,17 @@ pub fn write_rewritten(
                 targets.push(p);
             }
             if as_dir {
-                std::fs::create_dir_all(target)
-                    .map_err(|e| format!("{}: cannot create the output directory: {e}", target.display()))?;
+                let names: Vec<String> = rewritten.iter().map(file_name_of).collect();
+                let set: Vec<(&str, &[u8])> = names.iter().zip(rewritten).map(|(n, f)| (n.as_str(), f.text.as_bytes())).collect();
+                write_atomic_set(target, &set).map_err(|e| format!("{}: cannot write the program's files: {e}", target.display()))?;
+            } else if let Some(f) = rewritten.first() {
+                if let Some(parent) = target.parent().filter(|p| !p.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(parent)
+                        .map_err(|e| format!("{}: cannot create the output directory: {e}", parent.display()))?;
+                }
+                write_atomic_bytes(target, f.text.as_bytes()).map_err(|e| format!("{}: {e}", target.display()))?;
             }
             for (f, p) in rewritten.iter().zip(targets) {
-                write_atomic_bytes(&p, f.text.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?;
                 out.push(WrittenFile { path: p, backup: None, changed: !unchanged(f) });
             }
         }

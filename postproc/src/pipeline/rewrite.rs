@@ -4,7 +4,7 @@
 //! dialect's writer ([`rewrite_program`](crate::pipeline::program_edits::rewrite_program)).
 
 use crate::inputs::job::Job;
-use crate::nc::motion_toolpath::{ToolpathContext, motions_to_toolpath};
+use crate::nc::motion_toolpath::{ToolpathContext, cutting_tcp_feeds, motions_to_toolpath};
 use crate::nc::{FeedEdit, NcOptions, NcProgram, ProgramEdits};
 use crate::pipeline::program_edits::placement_edit;
 use robomach::cell::{Cell, Placement};
@@ -101,17 +101,24 @@ pub fn rewrite_edits(
     let robot = job.map_or_else(Robot::gp225, |j| j.robot.clone());
     let cell = job.map_or_else(Cell::default_demo, |j| j.cell);
     let mut edits = ProgramEdits { max_lines_per_file: req.max_lines_per_page, ..ProgramEdits::default() };
-    // Feeds: the programmed TCP feed of each cutting motion, from the motion model.
+    // Feeds: the programmed TCP feed of each cutting motion, from the motion model (the
+    // sampled toolpath only where a feed depends on the path length).
     if req.feed_scale.is_some() || req.feed_mm_min.is_some() {
-        let chain = Chain::new(&robot);
-        let ctx = ToolpathContext { chain: &chain, tcp: cell.tcp_frame(), part_in_base: cell.part_in_base() };
-        let chord = job.map_or(options.chord_tolerance, |j| j.chord_tolerance);
-        let vertices = motions_to_toolpath(program, &ctx, chord).map_err(|e| e.to_string())?;
-        let mut feed_of: BTreeMap<usize, f64> = BTreeMap::new();
-        for v in vertices.iter().filter(|v| v.kind == MotionKind::Feed) {
-            feed_of.entry(v.motion).or_insert(v.feed);
-        }
-        for (&m, &f) in &feed_of {
+        let feed_of = match cutting_tcp_feeds(program) {
+            Some(feeds) => feeds,
+            None => {
+                let chain = Chain::new(&robot);
+                let ctx = ToolpathContext { chain: &chain, tcp: cell.tcp_frame(), part_in_base: cell.part_in_base() };
+                let chord = job.map_or(options.chord_tolerance, |j| j.chord_tolerance);
+                let vertices = motions_to_toolpath(program, &ctx, chord).map_err(|e| e.to_string())?;
+                let mut feed_of: BTreeMap<usize, f64> = BTreeMap::new();
+                for v in vertices.iter().filter(|v| v.kind == MotionKind::Feed) {
+                    feed_of.entry(v.motion).or_insert(v.feed);
+                }
+                feed_of.into_iter().collect()
+            }
+        };
+        for &(m, f) in &feed_of {
             let motion = &program.motions[m];
             if req.motions.is_some_and(|r| !r.contains(m + 1))
                 || req.lines.is_some_and(|r| motion.statement.file != 0 || !r.contains(motion.statement.line))

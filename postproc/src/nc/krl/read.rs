@@ -789,6 +789,23 @@ fn first_code_word(text: &str) -> Option<&str> {
     None
 }
 
+/// The name of the data list a `.dat` declares (`DEFDAT  $CONFIG` -> `$CONFIG`), so that a
+/// `$config.dat` given under another file name is still the global one.
+fn defdat_name(text: &str) -> Option<&str> {
+    for l in lines(text).take(200) {
+        let t = text[l.start..l.end].trim_start_matches('\u{feff}').trim();
+        if t.is_empty() || t.starts_with(';') || t.starts_with('&') {
+            continue;
+        }
+        let mut words = t.split_whitespace();
+        return match words.next() {
+            Some(w) if w.eq_ignore_ascii_case("DEFDAT") => words.next(),
+            _ => None,
+        };
+    }
+    None
+}
+
 /// Whether file `f` is a `.dat` (by name, else by content).
 pub(crate) fn is_dat(f: &SourceFile) -> bool {
     let n = f.name.as_str();
@@ -853,7 +870,7 @@ pub(crate) fn parse_modules<'a>(files: &'a [SourceFile], sink: &mut Sink<'a>, ge
     for d in dats {
         let st = stem(&files[d].name);
         let owner = modules.iter().position(|m| m.dat.is_none() && stem(&files[m.src].name).eq_ignore_ascii_case(st));
-        let config = st.eq_ignore_ascii_case("$config");
+        let config = st.eq_ignore_ascii_case("$config") || defdat_name(&files[d].text).is_some_and(|n| n.eq_ignore_ascii_case("$config"));
         if owner.is_none() && !config {
             let l = Line { start: 0, end: files[d].text.find('\n').unwrap_or(files[d].text.len()), next: 0, no: 1 };
             p.sink.warn(

@@ -17,6 +17,14 @@ pub const MAX_MOTIONS: usize = 20_000_000;
 /// Deepest chain of PROC calls followed.
 pub const MAX_CALL_DEPTH: usize = 64;
 
+/// Lower-case words that stand alone before `;` without being calls of a program's PROCs:
+/// keywords and RAPID's parameterless instructions (RAPID reference manual, instructions).
+pub const NON_CALL_WORDS: &[&str] = &[
+    "return", "exit", "stop", "break", "exitcycle", "stopmove", "startmove", "storepath", "restopath", "clearpath",
+    "tperase", "pdispoff", "eoffsoff", "corrclear", "resetretrycount", "stopmovereset", "spystop", "retry", "trynext",
+    "raise", "endproc", "endfunc", "endtrap", "endmodule", "else", "endif", "endfor", "endwhile", "endtest",
+];
+
 /// Predefined speeddata (RAPID reference manual, "speeddata", predefined data): name and
 /// v_tcp [mm/s]; all have v_ori = 500 deg/s, v_leax = 5000 mm/s, v_reax = 1000 deg/s.
 pub const PREDEFINED_SPEEDS: [(&str, f64); 25] = [
@@ -103,6 +111,8 @@ struct Walker<'m> {
     warned: HashSet<(usize, u32)>,
     warned_extax: bool,
     warned_handler: bool,
+    /// Unresolved calls already warned about (lower case).
+    warned_calls: HashSet<String>,
     cache: Cache,
 }
 
@@ -315,7 +325,21 @@ impl<'m> Walker<'m> {
                     let lc = lower(name.text(self.text(rt.file)), &mut self.lc).to_owned();
                     let c = match model.lookup_routine(rt.module, &lc) {
                         Lookup::Found(c) => c,
-                        Lookup::NotFound => continue, // an instruction or a routine outside the files
+                        Lookup::NotFound => {
+                            // an instruction, or a routine outside the files: a parameterless
+                            // call that is no instruction may be a PROC with motions (a page)
+                            let lc_name = lc.as_str();
+                            if !*args && !NON_CALL_WORDS.contains(&lc_name) && self.warned_calls.insert(lc.clone()) {
+                                let written = name.text(self.text(rt.file)).to_owned();
+                                self.warn(
+                                    rt.file,
+                                    *name,
+                                    item.line,
+                                    format!("call of {written}: no PROC {written} in the modules read (looked up among the folder's modules): its motions, if any, are not read"),
+                                );
+                            }
+                            continue;
+                        }
                         Lookup::Ambiguous => {
                             self.err(
                                 rt.file,
@@ -681,6 +705,7 @@ pub(crate) fn walk(model: &Model, files: &[SourceFile], diags: &mut Diags) -> Wa
         warned: HashSet::new(),
         warned_extax: false,
         warned_handler: false,
+        warned_calls: HashSet::new(),
         cache: Cache::default(),
     };
     let n: usize = model.routines.iter().map(|r| r.items.iter().filter(|i| matches!(i.kind, ItemKind::Motion(_))).count()).sum();
