@@ -795,3 +795,73 @@ fn output_paths_mean_the_same_for_one_file_and_for_many() {
     let left: Vec<String> = std::fs::read_dir(dir.join("a")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     assert!(left.iter().all(|n| !n.starts_with('.')), "{left:?}");
 }
+
+#[test]
+fn rewritten_programs_say_what_they_are_and_take_a_new_name_in_every_dialect() {
+    // (sample, --program-name, new main file, the name as written, the header's comment syntax)
+    let cases = [
+        ("gcode/bracket-finish.nc", "2002", "bracket-finish.nc", "O2002", "(robomach "),
+        ("apt/bracket-5axis.cl", "BRACKET REWORK", "bracket-5axis.cl", "PARTNO / BRACKET REWORK", "$$ robomach "),
+        ("inform/FACE.JBI", "FACE2", "FACE2.JBI", "//NAME FACE2", "'robomach "),
+        ("krl/POCKET_MILL.src", "POCKET_2", "POCKET_2.src", "DEF POCKET_2(", "; robomach "),
+        ("rapid/PocketMill.mod", "Pocket2", "Pocket2.mod", "MODULE Pocket2", "! robomach "),
+        ("fanuc/POCKET_FINISH.LS", "POCKET_2", "POCKET_2.LS", "/PROG  POCKET_2", ":  !robomach "),
+    ];
+    let job = root().join("samples/jobs/bracket.toml");
+    for (sample, name, file, written, comment) in cases {
+        let dir = scratch(&format!("label-{}", sample.replace('/', "-")));
+        let path = root().join("samples").join(sample);
+        let out = dir.join("out");
+        let o = robomach(&[
+            "rewrite",
+            path.to_str().unwrap(),
+            "--job",
+            job.to_str().unwrap(),
+            "--feed-scale",
+            "0.9",
+            "--program-name",
+            name,
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{sample}: {:?}", text(&o));
+        let main = out.join(file);
+        let t = std::fs::read_to_string(&main).unwrap_or_else(|e| panic!("{sample}: {}: {e}", main.display()));
+        assert!(t.contains(written), "{sample}: {t}");
+        let version = format!("{comment}{} rewrite", env!("CARGO_PKG_VERSION"));
+        assert!(t.contains(&version), "{sample}: the header names robomach and its version: {t}");
+        assert!(t.contains("changed: feeds x0.9 on"), "{sample}: what was changed: {t}");
+        assert!(t.contains("predicted max deviation: not computed"), "{sample}: {t}");
+        // It reads back to the same motions as the program rewritten without a label.
+        let before = motions_of(&path);
+        let after = motions_of(&main);
+        assert_eq!(before.len(), after.len(), "{sample}");
+        if sample.starts_with("krl") {
+            let dat = std::fs::read_to_string(out.join("POCKET_2.dat")).unwrap();
+            assert!(dat.contains("DEFDAT  POCKET_2") || dat.contains("DEFDAT POCKET_2"), "{dat}");
+        }
+        if sample.starts_with("fanuc") {
+            // statements numbered 1..n in order, LINE_COUNT = n
+            let mn: Vec<&str> = t.lines().skip_while(|l| *l != "/MN").skip(1).take_while(|l| !l.starts_with('/')).collect();
+            let numbers: Vec<usize> = mn.iter().filter_map(|l| l.trim_start().split(':').next()?.parse().ok()).collect();
+            assert_eq!(numbers, (1..=numbers.len()).collect::<Vec<_>>(), "{t}");
+            assert!(t.lines().any(|l| l.starts_with("LINE_COUNT") && l.trim_end().ends_with(&format!("= {};", numbers.len()))), "{t}");
+        }
+        // Rewriting the rewritten program replaces the header, it does not stack a second one.
+        let again = dir.join("again");
+        let o = robomach(&["rewrite", main.to_str().unwrap(), "--job", job.to_str().unwrap(), "--feed-scale", "0.9", "-o", again.to_str().unwrap()]);
+        assert!(o.status.success(), "{sample}: {:?}", text(&o));
+        let t2 = std::fs::read_to_string(again.join(file)).unwrap();
+        assert_eq!(t2.matches(&version).count(), 1, "{sample}: {t2}");
+        // A name the dialect does not take is refused before anything is written.
+        let o = robomach(&["rewrite", path.to_str().unwrap(), "--feed-scale", "0.9", "--program-name", "bad\tname", "-o", dir.join("bad").to_str().unwrap()]);
+        assert!(!o.status.success() && text(&o).1.contains("--program-name"), "{sample}: {:?}", text(&o));
+        assert!(!dir.join("bad").exists(), "{sample}");
+    }
+    // An edit that changes nothing writes no header (the program stays byte for byte).
+    let dir = scratch("label-none");
+    let path = root().join("samples/gcode/bracket-finish.nc");
+    let o = robomach(&["rewrite", path.to_str().unwrap(), "--max-lines-per-page", "100000", "-o", dir.join("same.nc").to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert_eq!(std::fs::read(dir.join("same.nc")).unwrap(), std::fs::read(&path).unwrap());
+}

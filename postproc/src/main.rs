@@ -211,6 +211,10 @@ struct RewriteArgs {
     /// one beside the program).
     #[arg(long)]
     config_dat: Option<PathBuf>,
+    /// New program name (INFORM job, KRL DEF, RAPID module, Fanuc /PROG, APT PARTNO; the main
+    /// file is renamed to it) or number (G-code O number).
+    #[arg(long)]
+    program_name: Option<String>,
     /// Output directory (an existing one, or a path ending in / or without an extension:
     /// created, all files written or none), or output file for a one-file program (never the
     /// original's).
@@ -240,6 +244,7 @@ impl RewriteArgs {
             out: self.out,
             in_place: self.in_place,
             config_dat: self.config_dat,
+            program_name: self.program_name,
         })
     }
 }

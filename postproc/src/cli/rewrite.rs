@@ -4,6 +4,7 @@
 
 use crate::inputs::job::Job;
 use crate::nc::NcOptions;
+use crate::nc::program_label::{ProgramLabel, label_program};
 use crate::nc::registry::read_program;
 use crate::outputs::programs::{Destination, write_rewritten};
 use crate::pipeline::program_edits::rewrite_program;
@@ -26,6 +27,8 @@ pub struct RewriteRequest {
     pub in_place: bool,
     /// KRL `$config.dat` (overrides the job's and the one beside the program).
     pub config_dat: Option<PathBuf>,
+    /// New program name or number ([`ProgramLabel::program_name`]).
+    pub program_name: Option<String>,
 }
 
 /// Run `robomach rewrite` (job files read with `load_job`); returns the text the CLI prints.
@@ -50,6 +53,12 @@ pub fn run(req: &RewriteRequest, load_job: &dyn Fn(&Path) -> Result<Job, String>
     let program = read_program(&req.program, &options).map_err(|e| e.to_string())?;
     let edits = rewrite_edits(&program, &req.program, job.as_ref(), &options, &req.edits)?;
     let files = rewrite_program(&program, &edits, &options).map_err(|e| e.to_string())?;
+    let label = ProgramLabel {
+        changes: req.edits.describe(edits.feeds.len(), files.len()),
+        max_deviation: None,
+        program_name: req.program_name.clone(),
+    };
+    let files = label_program(program.dialect, &program.files, files, &label)?;
     let written = write_rewritten(&program, &files, destination)?;
     let mut t = String::new();
     let _ = writeln!(
@@ -234,7 +243,24 @@ mod tests {
                     .filter(|s| s.file == fi)
                     .map(|s| s.line - 1)
                     .collect();
-                for l in removed_lines(&fa.text, &fb.text) {
+                // the header lines and (Fanuc) the renumbering they bring are not edits of lines
+                let fanuc = prog.starts_with("fanuc");
+                let plain = |t: &str, header: bool| -> String {
+                    let mut out = String::new();
+                    let ours = |l: &str| {
+                        l.trim_start_matches(|c: char| c.is_ascii_digit() || " \t:($'!;".contains(c)).starts_with("robomach")
+                    };
+                    for l in t.lines().filter(|l| !(header && ours(l))) {
+                        let l = if fanuc { l.trim_start().trim_start_matches(|c: char| c.is_ascii_digit()) } else { l };
+                        if !(fanuc && l.starts_with("LINE_COUNT")) {
+                            out.push_str(l);
+                        }
+                        out.push('\n');
+                    }
+                    out
+                };
+                assert!(fb.text == fa.text || fb.text.contains(&format!("robomach {} rewrite", env!("CARGO_PKG_VERSION"))), "{prog}: a changed file has the header");
+                for l in removed_lines(&plain(&fa.text, false), &plain(&fb.text, true)) {
                     assert!(allowed.contains(&l), "{prog}: {}: line {} changed: {:?}", fa.name, l + 1, fa.text.lines().nth(l));
                 }
             }

@@ -153,6 +153,6 @@ pub fn fuzz_parse(data: &[u8]) {
         let out = Gcode.rewrite(&p, &ProgramEdits::default(), &options);
         assert_eq!(out.ok(), Some(files));
         // The writer itself finds nothing to change.
-        assert_eq!(text_edits(&p, &ProgramEdits::default(), &options).map(|e| e.len()), Ok(0));
+        assert_eq!(text_edits(&p, &ProgramEdits::default(), &options).map(|e| e.0.len()), Ok(0));
     }
 }

@@ -18,6 +18,7 @@ pub mod inform;
 pub mod krl;
 pub mod motion_toolpath;
 pub mod rapid;
+pub mod program_label;
 pub mod registry;
 pub mod text_edit;
 

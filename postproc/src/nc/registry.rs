@@ -82,26 +82,36 @@ fn call_statement(l: &str, krl: bool) -> Option<&str> {
     (tail.is_empty() || tail.starts_with(comment)).then_some(name)
 }
 
-/// Names of the programs `text` calls, in the dialect of `ext` (no directory).
+/// Byte offset of the first case-insensitive match of the ASCII `needle` in `hay`.
+fn find_ignore_case(hay: &str, needle: &str) -> Option<usize> {
+    let n = needle.len();
+    hay.as_bytes().windows(n).position(|w| w.eq_ignore_ascii_case(needle.as_bytes()))
+}
+
+/// The word after `needle` (case-insensitive) on line `l`, upper-cased, while `keep` holds.
+fn word_after(l: &str, needle: &str, keep: impl Fn(&char) -> bool) -> Option<String> {
+    let i = find_ignore_case(l, needle)?;
+    let name: String = l[i + needle.len()..].chars().take_while(keep).collect::<String>().to_ascii_uppercase();
+    (!name.is_empty()).then_some(name)
+}
+
+/// Names of the programs `text` calls, in the dialect of `ext` (no directory). Lines are
+/// looked at without allocating unless they hold a call (programs of 100 MB pass here).
 fn called_files(ext: &str, text: &str) -> Vec<Callee> {
     let mut out = Vec::new();
     for line in text.lines() {
         let t = line.trim();
         match ext {
             "jbi" => {
-                let l = t.to_ascii_uppercase();
-                if let Some(i) = l.find("CALL JOB:") {
-                    let name: String = l[i + 9..].chars().take_while(|c| !c.is_whitespace()).collect();
-                    if !name.is_empty() {
+                if t.len() > 9 && find_ignore_case(t, "CALL JOB:").is_some() {
+                    if let Some(name) = word_after(t, "CALL JOB:", |c| !c.is_whitespace()) {
                         out.push(Callee::File(format!("{name}.JBI")));
                     }
                 }
             }
             "ls" => {
-                let l = t.to_ascii_uppercase();
-                if let Some(i) = l.find("CALL ") {
-                    let name: String = l[i + 5..].chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
-                    if !name.is_empty() {
+                if t.len() > 5 && find_ignore_case(t, "CALL ").is_some() {
+                    if let Some(name) = word_after(t, "CALL ", |c| c.is_ascii_alphanumeric() || *c == '_') {
                         out.push(Callee::File(format!("{name}.LS")));
                     }
                 }
@@ -121,13 +131,14 @@ fn called_files(ext: &str, text: &str) -> Vec<Callee> {
                 }
             }
             _ => {
-                let l = t.to_ascii_uppercase();
-                if let Some(i) = l.find("M98") {
-                    let rest = l[i + 3..].trim_start();
-                    if let Some(p) = rest.strip_prefix('P') {
-                        let n: String = p.trim_start().chars().take_while(char::is_ascii_digit).collect();
-                        if !n.is_empty() {
-                            out.push(Callee::File(format!("O{n}")));
+                if t.contains("98") {
+                    if let Some(i) = find_ignore_case(t, "M98") {
+                        let rest = t[i + 3..].trim_start();
+                        if let Some(p) = rest.strip_prefix(['P', 'p']) {
+                            let n: String = p.trim_start().chars().take_while(char::is_ascii_digit).collect();
+                            if !n.is_empty() {
+                                out.push(Callee::File(format!("O{n}")));
+                            }
                         }
                     }
                 }

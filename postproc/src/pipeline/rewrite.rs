@@ -85,6 +85,32 @@ impl RewriteEdits {
         }
         Ok(())
     }
+
+    /// What the edits change, one phrase each, for the rewritten program's header
+    /// ([`crate::nc::program_label`]): `feeds` cutting motions got a new feed, the program was
+    /// written as `files` files.
+    pub fn describe(&self, feeds: usize, files: usize) -> Vec<String> {
+        let mut out = Vec::new();
+        let range = match (self.motions, self.lines) {
+            (Some(m), _) => format!(" of motions {}-{}", m.first, m.last),
+            (None, Some(l)) => format!(" on lines {}-{}", l.first, l.last),
+            (None, None) => String::new(),
+        };
+        if let Some(s) = self.feed_scale {
+            out.push(format!("feeds x{s} on {feeds} cutting motions{range}"));
+        }
+        if let Some(f) = self.feed_mm_min {
+            out.push(format!("feed {f} mm/min on {feeds} cutting motions{range}"));
+        }
+        if let Some([x, y, z]) = self.placement_mm {
+            let r = self.rotation_deg.map(|r| format!(", rotated {r} deg")).unwrap_or_default();
+            out.push(format!("workpiece placed at {x}, {y}, {z} mm{r}"));
+        }
+        if let Some(n) = self.max_lines_per_page {
+            out.push(format!("paged at {n} lines per file, {files} files"));
+        }
+        out
+    }
 }
 
 /// The edits of `req` on `program` (read as `name` with `options`): the new feeds of the

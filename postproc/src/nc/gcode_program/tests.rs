@@ -115,7 +115,7 @@ fn samples_round_trip_byte_identical() {
         let p = parse(files.clone());
         assert!(!p.motions.is_empty());
         assert_eq!(Gcode.rewrite(&p, &ProgramEdits::default(), &NcOptions::default()).unwrap(), files);
-        assert!(text_edits(&p, &ProgramEdits::default(), &NcOptions::default()).unwrap().is_empty());
+        assert!(text_edits(&p, &ProgramEdits::default(), &NcOptions::default()).unwrap().0.is_empty());
         // A page limit above the length changes nothing either.
         let e = ProgramEdits { max_lines_per_file: Some(100_000), ..ProgramEdits::default() };
         assert_eq!(Gcode.rewrite(&p, &e, &NcOptions::default()).unwrap(), files);
@@ -766,4 +766,42 @@ fn number_styles() {
     assert_eq!(gap_numbers(None, Some(10.0), 1), Some(vec![5]));
     assert_eq!(n_text(7, Some("0010")), "N0007");
     let _ = Rotation3::<f64>::identity();
+}
+
+/// Blocks numbered N1, N2, ...: a split finds no free number before its block, so the file is
+/// renumbered in its own step and every block keeps a number, in order; a program that jumps
+/// to block numbers (M99 P) keeps its numbers and the new blocks go unnumbered.
+#[test]
+fn a_split_without_room_between_block_numbers_renumbers_the_blocks() {
+    let text = "%\nO7\nN1 G21 G90 G94\nN2 G0 X0 Y0 Z5.\nN3 G1 Z-1. F600.\nN4 G1 X40.\nN5 G1 Y20.\nN6 M30\n%\n";
+    let p = parse1(text);
+    let k = p.motions.iter().position(|m| pos(m).x > 0.039).unwrap();
+    let segments = vec![FeedSegment { end_fraction: 0.5, feed: 0.008 }, FeedSegment { end_fraction: 1.0, feed: 0.012 }];
+    let (out, q) = rewrite_parse(&p, &edit(&p, vec![(k, FeedEdit::Split(segments.clone()))]));
+    let t = &out[0].text;
+    let numbered: Vec<&str> = t.lines().filter(|l| l.starts_with('N')).collect();
+    let numbers: Vec<u64> = numbered.iter().map(|l| l[1..].split(' ').next().unwrap().parse().unwrap()).collect();
+    assert_eq!(numbers, (1..=7).collect::<Vec<u64>>(), "{t}");
+    assert!(t.lines().filter(|l| !l.starts_with(['%', 'O'])).all(|l| l.starts_with('N')), "every block numbered: {t}");
+    check_split(&p, &q, k, &segments);
+    // step 10 kept
+    let ten = "N10 G0 X0 Y0 Z5.\nN20 G1 Z-1. F600.\nN21 G1 X40.\nN30 M30\n";
+    let p = parse1(ten);
+    let k = p.motions.iter().position(|m| pos(m).x > 0.039).unwrap();
+    let three = vec![
+        FeedSegment { end_fraction: 0.3, feed: 0.008 },
+        FeedSegment { end_fraction: 0.6, feed: 0.009 },
+        FeedSegment { end_fraction: 1.0, feed: 0.012 },
+    ];
+    let (out, _) = rewrite_parse(&p, &edit(&p, vec![(k, FeedEdit::Split(three))]));
+    let numbers: Vec<&str> = out[0].text.lines().map(|l| l.split(' ').next().unwrap()).collect();
+    assert_eq!(numbers, ["N10", "N20", "N30", "N40", "N50", "N60"], "{}", out[0].text);
+    // a jump target: numbers kept, the new block unnumbered
+    let jump = "N1 G0 X0 Y0 Z5.\nN2 G1 Z-1. F600.\nN3 G1 X40.\nN4 M99 P2\n";
+    let p = parse1(jump);
+    let k = p.motions.iter().position(|m| pos(m).x > 0.039).unwrap();
+    let (out, _) = rewrite_parse(&p, &edit(&p, vec![(k, FeedEdit::Split(segments))]));
+    let lines: Vec<&str> = out[0].text.lines().collect();
+    assert_eq!(lines.iter().filter(|l| l.starts_with('N')).count(), 4, "{}", out[0].text);
+    assert!(lines.iter().any(|l| l.starts_with("G1 X20.")), "{}", out[0].text);
 }

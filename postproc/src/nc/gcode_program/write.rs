@@ -273,6 +273,65 @@ pub(super) fn gap_numbers(prev: Option<f64>, next: Option<f64>, count: usize) ->
     Some((1..=count as u64).map(|j| p + step * j).collect())
 }
 
+/// Whether a program jumps to block numbers (`GOTO n`, `M99 P n`, `M97 P n`), which a
+/// renumbering would break.
+pub(super) fn refers_to_block_numbers(text: &str) -> bool {
+    let upper = text.to_ascii_uppercase();
+    upper.contains("GOTO") || upper.contains("M97") || upper.match_indices("M99").any(|(i, _)| upper[i + 3..].trim_start().starts_with('P'))
+}
+
+/// The byte range of a block's N-word digits in `line` (after indentation and a block delete
+/// `/` or `/n`), if the block starts with one.
+fn leading_n_digits(line: &str) -> Option<(usize, usize)> {
+    let b = line.as_bytes();
+    let mut i = b.iter().take_while(|c| c.is_ascii_whitespace()).count();
+    if b.get(i) == Some(&b'/') {
+        i += 1;
+        i += usize::from(b.get(i).is_some_and(u8::is_ascii_digit));
+        i += b[i..].iter().take_while(|c| **c == b' ' || **c == b'\t').count();
+    }
+    if !b.get(i).is_some_and(|c| c.eq_ignore_ascii_case(&b'N')) {
+        return None;
+    }
+    let digits = b[i + 1..].iter().take_while(|c| c.is_ascii_digit()).count();
+    (digits > 0).then_some((i + 1, i + 1 + digits))
+}
+
+/// `text` with its block numbers renumbered in order: the first keeps its number, each next
+/// numbered block takes the previous one plus the step the file `original` numbers its blocks
+/// with (its most frequent positive step, else 1); zero padding is kept. Unnumbered blocks
+/// stay unnumbered.
+pub(super) fn renumber_blocks(original: &str, text: &str) -> String {
+    let numbers = |t: &str| -> Vec<u64> {
+        t.split_inclusive('\n').filter_map(|l| leading_n_digits(l).and_then(|(a, b)| l[a..b].parse().ok())).collect()
+    };
+    let old = numbers(original);
+    let mut steps: std::collections::BTreeMap<u64, usize> = std::collections::BTreeMap::new();
+    for w in old.windows(2) {
+        if w[1] > w[0] {
+            *steps.entry(w[1] - w[0]).or_default() += 1;
+        }
+    }
+    let step = steps.iter().max_by_key(|(s, n)| (**n, std::cmp::Reverse(**s))).map_or(1, |(s, _)| *s);
+    let mut next: Option<u64> = None;
+    let mut out = String::with_capacity(text.len() + text.len() / 50);
+    for l in text.split_inclusive('\n') {
+        match leading_n_digits(l) {
+            Some((a, b)) => {
+                let own: u64 = l[a..b].parse().unwrap_or(0);
+                let n = next.map_or(own, |p| p);
+                next = Some(n + step);
+                let width = if b - a > 1 && l.as_bytes()[a] == b'0' { b - a } else { 0 };
+                out.push_str(&l[..a]);
+                out.push_str(&format!("{n:0width$}"));
+                out.push_str(&l[b..]);
+            }
+            None => out.push_str(l),
+        }
+    }
+    out
+}
+
 /// The text of an N word like the block's own (zero padding kept).
 pub(super) fn n_text(number: u64, own: Option<&str>) -> String {
     match own {
@@ -391,6 +450,9 @@ struct Writer<'p> {
     /// After a corrected move: the written end (output frame) when it differs from the
     /// original end, which later G90 blocks must not take from the modal state.
     moved: Option<Vector3<f64>>,
+    /// Files whose N words are renumbered after writing: new blocks found no room in the gap
+    /// between two block numbers ([`renumber_blocks`]).
+    renumber: BTreeSet<usize>,
 }
 
 impl NcSink for Writer<'_> {
@@ -473,7 +535,24 @@ impl<'p> Writer<'p> {
             used_frames: BTreeSet::new(),
             out_vec: Vector3::z(),
             moved: None,
+            renumber: BTreeSet::new(),
         }
+    }
+
+    /// N numbers for the `count` blocks a split of `m` inserts before `m`'s own block: in the
+    /// gap before it ([`gap_numbers`]); where there is no room and the file's blocks are not
+    /// jump targets ([`refers_to_block_numbers`]), `m`'s own number for each, and the file is
+    /// renumbered after writing ([`renumber_blocks`]); else none (the new blocks unnumbered).
+    fn split_numbers(&mut self, m: &NcMotion, count: usize) -> Option<Vec<u64>> {
+        let own = m.n_word.map(|w| w.0)?;
+        gap_numbers(m.prev_n, Some(own), count).or_else(|| {
+            let file = self.files.get(m.file)?;
+            if own.fract() != 0.0 || own < 0.0 || refers_to_block_numbers(&file.text) {
+                return None;
+            }
+            self.renumber.insert(m.file);
+            Some(vec![own as u64; count])
+        })
     }
 
     /// Whether the output's F in force is `want` (same number text and units).
@@ -720,7 +799,7 @@ impl<'p> Writer<'p> {
         let line = self.text(m.file, m.line_start, m.line_end);
         let sep = self.sep();
         let eol = self.eol.get(m.file).copied().unwrap_or("\n");
-        let numbers = gap_numbers(m.prev_n, m.n_word.map(|w| w.0), n - 1);
+        let numbers = self.split_numbers(m, n - 1);
         let own_n = m.n_word.map(|w| self.text(m.file, w.1, w.2));
         let trimmed = line.trim_start();
         let prefix = match trimmed.strip_prefix('/') {
@@ -904,7 +983,7 @@ impl<'p> Writer<'p> {
             Some(a) => arc_point(a, f),
             None => g.start + (g.end - g.start) * f,
         };
-        let numbers = gap_numbers(m.prev_n, m.n_word.map(|w| w.0), n - 1);
+        let numbers = self.split_numbers(m, n - 1);
         let own_n = m.n_word.map(|w| self.text(m.file, w.1, w.2));
         let trimmed = line.trim_start();
         let prefix = match trimmed.strip_prefix('/') {
@@ -1146,11 +1225,17 @@ impl<'p> Writer<'p> {
 }
 
 /// The text edits for `edits` (feeds and placement; not paging).
-pub(super) fn text_edits(program: &NcProgram, edits: &ProgramEdits, options: &NcOptions) -> Result<Vec<TextEdit>, Diagnostics> {
+/// The text edits for `edits` (feeds and placement; not paging), and the files whose block
+/// numbers are renumbered after them ([`renumber_blocks`]).
+pub(super) fn text_edits(
+    program: &NcProgram,
+    edits: &ProgramEdits,
+    options: &NcOptions,
+) -> Result<(Vec<TextEdit>, BTreeSet<usize>), Diagnostics> {
     let mut w = Writer::new(program, edits, options);
     let (_, summary) = interpret_nc(&program.files, &settings(options), &mut w)?;
     w.finish(&summary, program.motions.len());
-    if w.errors.is_empty() { Ok(w.out) } else { Err(Diagnostics(w.errors)) }
+    if w.errors.is_empty() { Ok((w.out, w.renumber)) } else { Err(Diagnostics(w.errors)) }
 }
 
 pub(super) fn rewrite(program: &NcProgram, edits: &ProgramEdits, options: &NcOptions) -> Result<Vec<SourceFile>, Diagnostics> {
@@ -1161,9 +1246,15 @@ pub(super) fn rewrite(program: &NcProgram, edits: &ProgramEdits, options: &NcOpt
     let out = if edits.feeds.is_empty() && edits.placement.is_none() {
         files.clone()
     } else {
-        let e = text_edits(program, edits, options)?;
-        apply_edits(files, &e)
-            .map_err(|e| Diagnostics(vec![error_at(files, 0, 0, format!("internal error writing the program: {e}"))]))?
+        let (e, renumber) = text_edits(program, edits, options)?;
+        let mut out = apply_edits(files, &e)
+            .map_err(|e| Diagnostics(vec![error_at(files, 0, 0, format!("internal error writing the program: {e}"))]))?;
+        for k in renumber {
+            if let (Some(o), Some(f)) = (files.get(k), out.get_mut(k)) {
+                f.text = renumber_blocks(&o.text, &f.text);
+            }
+        }
+        out
     };
     match edits.max_lines_per_file {
         Some(n) => page(out, n, options),

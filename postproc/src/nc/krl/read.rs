@@ -2415,7 +2415,7 @@ impl<'p, 'a> Exec<'p, 'a, '_> {
                         Act::Ldat => "LDAT",
                         Act::Pdat => "PDAT",
                     })),
-                    None => self.sink.error(file, &line, name.0, format!("{} is not declared in the .dat (global data sets from $config.dat are read only when $config.dat is given)", key.name)),
+                    None => self.sink.error(file, &line, name.0, format!("{} is not declared in the .dat (global data sets come from the $config.dat in the program's folder, or the one --config-dat or the job's [program] krl_config_dat names)", key.name)),
                 }
             }
             Stmt::PointAssign { name, index, point, line } => {
@@ -2519,7 +2519,7 @@ impl<'p, 'a> Exec<'p, 'a, '_> {
                 let key = Key { name: &text[name.0..name.1], index };
                 let Some((scope, d)) = self.lookup(m, &key) else {
                     let what = if index == NO_INDEX { key.name.to_owned() } else { format!("{}[{index}]", key.name) };
-                    self.sink.error(file, line, name.0, format!("point {what} is not declared with a value in the .dat (global points from $config.dat are read only when $config.dat is given)"));
+                    self.sink.error(file, line, name.0, format!("point {what} is not declared with a value in the .dat (global points come from the $config.dat in the program's folder, or the one --config-dat or the job's [program] krl_config_dat names)"));
                     return None;
                 };
                 if !matches!(d.kind, DeclKind::Pos | DeclKind::Axis) {
