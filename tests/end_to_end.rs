@@ -392,6 +392,26 @@ fn optimize_writes_an_inform_program_in_its_dialect() {
     let old = std::fs::read_to_string(&program).unwrap();
     assert_ne!(new, old, "the feeds changed");
     assert!(new.starts_with("/JOB\r\n//NAME POCKET\r\n"), "the job's own layout and line ends");
+    // The header says what it is, with the deviation the optimization predicts (INFORM `'`
+    // comments of at most 32 characters after NOP).
+    assert!(new.contains(&format!("NOP\r\n'robomach {} rewrite\r\n", env!("CARGO_PKG_VERSION"))), "{new}");
+    let predicted = new
+        .lines()
+        .skip_while(|l| !l.starts_with("'robomach predicted max"))
+        .take(3)
+        .map(|l| l.trim_start_matches("'robomach"))
+        .collect::<String>();
+    let mm: f64 = predicted
+        .split_whitespace()
+        .find_map(|w| w.parse::<f64>().ok())
+        .unwrap_or_else(|| panic!("a predicted max deviation in mm: {predicted:?}\n{new}"));
+    // the before/after table's robomach column, same definition
+    let csv = std::fs::read_to_string(dir.join("pocket-before-after.csv")).unwrap();
+    let row = csv.lines().find(|l| l.starts_with("max |d| (period mean),")).unwrap_or_else(|| panic!("{csv}"));
+    let table: f64 = row.split(',').nth(5).unwrap().parse().unwrap();
+    assert!(mm > 0.0 && (mm - table).abs() <= 0.0005 + 1e-9, "header {mm} mm vs table {table} mm\n{new}");
+    assert!(predicted.contains("period-mean"), "{predicted}");
+    assert!(new.lines().filter(|l| l.starts_with('\'')).all(|l| l.len() <= 33), "{new}");
     let p = robomach_postproc::nc::registry::read_program(&written, &Default::default()).unwrap();
     assert!(p.motions.len() >= 20);
     assert!(!dir.join("pocket-scheduled.nc").exists(), "{stdout}");

@@ -16,7 +16,8 @@ use robomach_postproc::nc::registry::ProgramReadError;
 use robomach_postproc::nc::{Feed, Interpolation, NcOptions, NcProgram, SourceFile, Target};
 use robomach_postproc::outputs::programs::{Destination, file_name_of, write_rewritten};
 use robomach_postproc::pipeline::program_edits::rewrite_program;
-use robomach_postproc::pipeline::rewrite::{NumberRange, RewriteEdits, rewrite_edits};
+use robomach_postproc::nc::program_label::label_program;
+use robomach_postproc::pipeline::rewrite::{NumberRange, RewriteEdits, rewrite_edits, rewrite_label};
 use std::path::{Path, PathBuf};
 
 impl From<ProgramReadError> for Failure {
@@ -59,10 +60,11 @@ fn options_from(py: Python<'_>, options: Option<&Bound<'_, PyAny>>) -> PyResult<
             "fanuc_frame_register" => spec.fanuc_frame_register = Some(v.extract().map_err(bad)?),
             "g93" => spec.g93 = Some(v.extract().map_err(bad)?),
             "default_units" => spec.default_units = Some(v.extract().map_err(bad)?),
+            "krl_config_dat" => spec.krl_config_dat = Some(v.extract().map_err(bad)?),
             "chord_tolerance_mm" => chord_mm = v.extract().map_err(bad)?,
             _ => {
                 return Err(PyValueError::new_err(format!(
-                    "options: unknown key {key:?}: expected inform_speed_unit, inform_pulses_per_degree, fanuc_frame_register, g93, default_units, chord_tolerance_mm"
+                    "options: unknown key {key:?}: expected inform_speed_unit, inform_pulses_per_degree, fanuc_frame_register, g93, default_units, krl_config_dat, chord_tolerance_mm"
                 )));
             }
         }
@@ -70,7 +72,8 @@ fn options_from(py: Python<'_>, options: Option<&Bound<'_, PyAny>>) -> PyResult<
     if !(chord_mm.is_finite() && chord_mm > 0.0) {
         return Err(PyValueError::new_err(format!("options[\"chord_tolerance_mm\"]: expected a number > 0, got {chord_mm}")));
     }
-    nc_options(&spec, chord_mm * 1e-3).map_err(PyValueError::new_err)
+    // a relative krl_config_dat is relative to the working directory
+    nc_options(&spec, chord_mm * 1e-3, Path::new("")).map_err(PyValueError::new_err)
 }
 
 /// A 1-based range from `A-B` / `A` text, one number or a `(first, last)` pair.
@@ -273,8 +276,10 @@ impl PyProgram {
     /// `placement_mm` (x, y, z) [mm] and `rotation_deg` [deg] re-place the workpiece on the
     /// table (needs `job`); `max_lines_per_page` pages the program. `job`: a job file (str or
     /// path-like): robot, cell, controller settings (the program is read again with them if it
-    /// was read with others). Same rules and errors as the CLI.
-    #[pyo3(signature = (feed_scale=None, feed_mm_min=None, motions=None, lines=None, placement_mm=None, rotation_deg=None, max_lines_per_page=None, job=None))]
+    /// was read with others). `program_name`: a new program name or number (the main file is
+    /// renamed with it). Each changed or new file gets robomach's header comment. Same rules
+    /// and errors as the CLI.
+    #[pyo3(signature = (feed_scale=None, feed_mm_min=None, motions=None, lines=None, placement_mm=None, rotation_deg=None, max_lines_per_page=None, job=None, program_name=None))]
     #[allow(clippy::too_many_arguments)]
     fn rewrite(
         &self,
@@ -287,6 +292,7 @@ impl PyProgram {
         rotation_deg: Option<f64>,
         max_lines_per_page: Option<usize>,
         job: Option<PathBuf>,
+        program_name: Option<String>,
     ) -> PyResult<Vec<(String, String)>> {
         let edits = RewriteEdits {
             feed_scale,
@@ -311,7 +317,9 @@ impl PyProgram {
             };
             let e = rewrite_edits(program, &self.path, job.as_ref(), &options, &edits)
                 .map_err(|m| Box::new(Failure::other(m, None)))?;
-            rewrite_program(program, &e, &options).map_err(|d| Box::new(Failure::from(d)))
+            let files = rewrite_program(program, &e, &options).map_err(|d| Box::new(Failure::from(d)))?;
+            let label = rewrite_label(&edits, &e, files.len(), program_name);
+            label_program(program.dialect, &program.files, files, &label).map_err(|m| Box::new(Failure::other(m, None)))
         });
         let files = files.map_err(|e| to_py_err(py, *e))?;
         Ok(files.iter().map(|f| (file_name_of(f), f.text.clone())).collect())

@@ -171,3 +171,17 @@ def test_write_policy(tmp_path):
     assert src.read_bytes() == dict(files)["POCKET_MILL.src"].encode()
     again = robomach.read_program(src).rewrite(feed_scale=1.0)
     assert robomach.read_program(src).write(again, in_place=True) == []  # nothing changed
+
+
+def test_program_name_and_header_are_the_cli_output(tmp_path, robomach_cli):
+    src = relative(SAMPLES / "krl/POCKET_MILL.src")
+    out = tmp_path / "cli"
+    robomach_cli("rewrite", src, "--feed-scale", "0.9", "--program-name", "POCKET_2", "-o", out)
+    files = robomach.read_program(SAMPLES / "krl/POCKET_MILL.src").rewrite(feed_scale=0.9, program_name="POCKET_2")
+    assert sorted(n for n, _ in files) == sorted(p.name for p in out.iterdir()) == ["POCKET_2.dat", "POCKET_2.src"]
+    for name, text in files:
+        assert text.encode() == (out / name).read_bytes()
+    src_text = dict(files)["POCKET_2.src"]
+    assert "DEF POCKET_2(" in src_text and "; robomach " in src_text
+    with pytest.raises(robomach.RobomachError, match="--program-name"):
+        robomach.read_program(SAMPLES / "krl/POCKET_MILL.src").rewrite(feed_scale=0.9, program_name="1bad")

@@ -4,11 +4,11 @@
 
 use crate::inputs::job::Job;
 use crate::nc::NcOptions;
-use crate::nc::program_label::{ProgramLabel, label_program};
+use crate::nc::program_label::label_program;
 use crate::nc::registry::read_program;
 use crate::outputs::programs::{Destination, write_rewritten};
 use crate::pipeline::program_edits::rewrite_program;
-use crate::pipeline::rewrite::{RewriteEdits, rewrite_edits};
+use crate::pipeline::rewrite::{RewriteEdits, rewrite_edits, rewrite_label};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -27,7 +27,7 @@ pub struct RewriteRequest {
     pub in_place: bool,
     /// KRL `$config.dat` (overrides the job's and the one beside the program).
     pub config_dat: Option<PathBuf>,
-    /// New program name or number ([`ProgramLabel::program_name`]).
+    /// New program name or number ([`crate::nc::program_label::ProgramLabel::program_name`]).
     pub program_name: Option<String>,
 }
 
@@ -53,11 +53,7 @@ pub fn run(req: &RewriteRequest, load_job: &dyn Fn(&Path) -> Result<Job, String>
     let program = read_program(&req.program, &options).map_err(|e| e.to_string())?;
     let edits = rewrite_edits(&program, &req.program, job.as_ref(), &options, &req.edits)?;
     let files = rewrite_program(&program, &edits, &options).map_err(|e| e.to_string())?;
-    let label = ProgramLabel {
-        changes: req.edits.describe(edits.feeds.len(), files.len()),
-        max_deviation: None,
-        program_name: req.program_name.clone(),
-    };
+    let label = rewrite_label(&req.edits, &edits, files.len(), req.program_name.clone());
     let files = label_program(program.dialect, &program.files, files, &label)?;
     let written = write_rewritten(&program, &files, destination)?;
     let mut t = String::new();

@@ -32,6 +32,11 @@ pub struct ProgramLabel {
     /// Predicted maximum deviation [m], where a simulation of the rewritten program gives it;
     /// `None`: the header says that it was not predicted.
     pub max_deviation: Option<f64>,
+    /// Points the predicted maximum leaves out (unreachable or out of the joint limits): said
+    /// beside it, since the maximum does not cover them.
+    pub left_out: usize,
+    /// What the maximum is of, said in parentheses after it (e.g. `period-mean |d|`).
+    pub deviation_basis: String,
     /// New program name (INFORM, KRL, RAPID, Fanuc, APT) or number (G-code `O` number).
     pub program_name: Option<String>,
 }
@@ -46,8 +51,14 @@ impl ProgramLabel {
         for c in &self.changes {
             out.push(format!("robomach changed: {c}"));
         }
+        let basis = if self.deviation_basis.is_empty() { String::new() } else { format!(" ({})", self.deviation_basis) };
         out.push(match self.max_deviation {
-            Some(d) => format!("robomach predicted max deviation: {:.3} mm", d * 1e3),
+            Some(d) if self.left_out > 0 => format!(
+                "robomach predicted max deviation: {:.3} mm{basis}, {} unreachable or out-of-limit points left out",
+                d * 1e3,
+                self.left_out
+            ),
+            Some(d) => format!("robomach predicted max deviation: {:.3} mm{basis}", d * 1e3),
             None => "robomach predicted max deviation: not computed".to_string(),
         });
         out
@@ -461,6 +472,8 @@ mod tests {
         ProgramLabel {
             changes: vec!["feeds x0.9 on 2 cutting motions".into()],
             max_deviation: Some(0.0123e-3),
+            left_out: 0,
+            deviation_basis: String::new(),
             program_name: name.map(str::to_string),
         }
     }

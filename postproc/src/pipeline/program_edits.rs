@@ -24,6 +24,7 @@ use crate::diagnostics::Diagnostics;
 use crate::inputs::job::Job;
 use crate::inputs::job_inputs::{JobInputs, OperationInput};
 use crate::nc::motion_toolpath::{ToolpathContext, motions_to_toolpath};
+use crate::nc::program_label::{ProgramLabel, label_program};
 use crate::nc::{
     CorrectedSegment, DialectKind, FeedEdit, FeedSegment, NcDialect, NcOptions, NcProgram, PlacementEdit, ProgramEdits,
     SourceFile, TargetCorrection,
@@ -491,20 +492,61 @@ pub fn optimized_programs(
     o: &Optimization,
 ) -> Result<(PlanPrograms, Option<PlanPrograms>), String> {
     let (points, plan) = (&o.points, &o.ours);
-    let scheduled = scheduled_programs(job, inputs, points, &plan.feed, &plan.cell, &FeedEditSettings::default())?;
+    let mut scheduled = scheduled_programs(job, inputs, points, &plan.feed, &plan.cell, &FeedEditSettings::default())?;
+    let placed = placement_edit(&job.cell, &plan.cell).is_some();
+    let s = &plan.summary;
+    let left_out = s.unreachable + s.out_of_limits;
+    let mut changes = vec!["feeds of the robomach optimize schedule".to_string()];
+    if placed {
+        changes.push("workpiece placement of the robomach optimize plan".to_string());
+    }
+    let label = ProgramLabel {
+        changes: changes.clone(),
+        max_deviation: Some(s.base.max_norm),
+        left_out,
+        deviation_basis: "period-mean |d|".into(),
+        program_name: None,
+    };
+    label_plan(inputs, &mut scheduled, &label)?;
     let compensated = match &o.compensation {
-        Some(c) => Some(compensated_programs(
-            job,
-            inputs,
-            points,
-            &c.points,
-            &plan.feed,
-            &plan.cell,
-            &CompensationEditSettings::default(),
-        )?),
+        Some(c) => {
+            let mut compensated = compensated_programs(
+                job,
+                inputs,
+                points,
+                &c.points,
+                &plan.feed,
+                &plan.cell,
+                &CompensationEditSettings::default(),
+            )?;
+            changes.push(if c.converged {
+                "targets moved by the robomach deflection compensation".to_string()
+            } else {
+                format!("targets moved by the robomach deflection compensation, not converged after {} iterations", c.iterations)
+            });
+            let label = ProgramLabel {
+                changes,
+                max_deviation: Some(c.max_residual()),
+                left_out,
+                deviation_basis: "residual from the nominal path".into(),
+                program_name: None,
+            };
+            label_plan(inputs, &mut compensated, &label)?;
+            Some(compensated)
+        }
         None => None,
     };
     Ok((scheduled, compensated))
+}
+
+/// Give every rewritten program of `plan` the header of `label` ([`label_program`]).
+fn label_plan(inputs: &JobInputs, plan: &mut PlanPrograms, label: &ProgramLabel) -> Result<(), String> {
+    for (i, files) in &mut plan.rewritten {
+        if let Some(OperationInput::Program(program)) = inputs.operations.get(*i) {
+            *files = label_program(program.dialect, &program.files, std::mem::take(files), label)?;
+        }
+    }
+    Ok(())
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -5,6 +5,7 @@
 
 use crate::inputs::job::Job;
 use crate::nc::motion_toolpath::{ToolpathContext, cutting_tcp_feeds, motions_to_toolpath};
+use crate::nc::program_label::ProgramLabel;
 use crate::nc::{FeedEdit, NcOptions, NcProgram, ProgramEdits};
 use crate::pipeline::program_edits::placement_edit;
 use robomach::cell::{Cell, Placement};
@@ -110,6 +111,19 @@ impl RewriteEdits {
             out.push(format!("paged at {n} lines per file, {files} files"));
         }
         out
+    }
+}
+
+/// The header and name of a program rewritten offline with `req` (its `edits` written as
+/// `files` files; [`crate::nc::program_label`]): what changed, no predicted deviation (an
+/// offline rewrite runs no simulation), and the new name, if any.
+pub fn rewrite_label(req: &RewriteEdits, edits: &ProgramEdits, files: usize, program_name: Option<String>) -> ProgramLabel {
+    ProgramLabel {
+        changes: req.describe(edits.feeds.len(), files),
+        max_deviation: None,
+        left_out: 0,
+        deviation_basis: String::new(),
+        program_name,
     }
 }
 
