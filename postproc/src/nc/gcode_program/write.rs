@@ -319,7 +319,7 @@ pub(super) fn renumber_blocks(original: &str, text: &str) -> String {
         match leading_n_digits(l) {
             Some((a, b)) => {
                 let own: u64 = l[a..b].parse().unwrap_or(0);
-                let n = next.map_or(own, |p| p);
+                let n = next.unwrap_or(own);
                 next = Some(n + step);
                 let width = if b - a > 1 && l.as_bytes()[a] == b'0' { b - a } else { 0 };
                 out.push_str(&l[..a]);
