@@ -761,7 +761,14 @@ fn krl_config_dat_is_read_beside_the_program_or_given() {
     let after = motions_of(&out.join("FACE_ILF.src"));
     assert_eq!(before.len(), after.len());
     let job = root().join("samples/jobs/bracket.toml");
-    let o = robomach(&["export-excel", src.to_str().unwrap(), "--job", job.to_str().unwrap(), "-o", dir.join("face.xlsx").to_str().unwrap()]);
+    let o = robomach(&[
+        "export-excel",
+        src.to_str().unwrap(),
+        "--job",
+        job.to_str().unwrap(),
+        "-o",
+        dir.join("face.xlsx").to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "simulates: {:?}", text(&o));
     // Without it (a copy of the program alone): an error that names $config.dat ...
     let alone = dir.join("alone");
@@ -769,7 +776,14 @@ fn krl_config_dat_is_read_beside_the_program_or_given() {
     for f in ["FACE_ILF.src", "FACE_ILF.dat"] {
         std::fs::copy(root().join("samples/krl").join(f), alone.join(f)).unwrap();
     }
-    let o = robomach(&["rewrite", alone.join("FACE_ILF.src").to_str().unwrap(), "--feed-scale", "0.9", "-o", dir.join("x").to_str().unwrap()]);
+    let o = robomach(&[
+        "rewrite",
+        alone.join("FACE_ILF.src").to_str().unwrap(),
+        "--feed-scale",
+        "0.9",
+        "-o",
+        dir.join("x").to_str().unwrap(),
+    ]);
     assert!(!o.status.success() && text(&o).1.contains("$config.dat"), "{:?}", text(&o));
     // ... and --config-dat supplies it, under any name.
     let config = dir.join("controller-config.dat");
@@ -812,7 +826,8 @@ fn output_paths_mean_the_same_for_one_file_and_for_many() {
     assert!(!o.status.success() && text(&o).1.contains("expected a directory"), "{:?}", text(&o));
     assert!(!dir.join("d").exists());
     // No temp directory or file is left beside the outputs.
-    let left: Vec<String> = std::fs::read_dir(dir.join("a")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let left: Vec<String> =
+        std::fs::read_dir(dir.join("a")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     assert!(left.iter().all(|n| !n.starts_with('.')), "{left:?}");
 }
 
@@ -865,23 +880,51 @@ fn rewritten_programs_say_what_they_are_and_take_a_new_name_in_every_dialect() {
             let mn: Vec<&str> = t.lines().skip_while(|l| *l != "/MN").skip(1).take_while(|l| !l.starts_with('/')).collect();
             let numbers: Vec<usize> = mn.iter().filter_map(|l| l.trim_start().split(':').next()?.parse().ok()).collect();
             assert_eq!(numbers, (1..=numbers.len()).collect::<Vec<_>>(), "{t}");
-            assert!(t.lines().any(|l| l.starts_with("LINE_COUNT") && l.trim_end().ends_with(&format!("= {};", numbers.len()))), "{t}");
+            assert!(
+                t.lines().any(|l| l.starts_with("LINE_COUNT") && l.trim_end().ends_with(&format!("= {};", numbers.len()))),
+                "{t}"
+            );
         }
         // Rewriting the rewritten program replaces the header, it does not stack a second one.
         let again = dir.join("again");
-        let o = robomach(&["rewrite", main.to_str().unwrap(), "--job", job.to_str().unwrap(), "--feed-scale", "0.9", "-o", again.to_str().unwrap()]);
+        let o = robomach(&[
+            "rewrite",
+            main.to_str().unwrap(),
+            "--job",
+            job.to_str().unwrap(),
+            "--feed-scale",
+            "0.9",
+            "-o",
+            again.to_str().unwrap(),
+        ]);
         assert!(o.status.success(), "{sample}: {:?}", text(&o));
         let t2 = std::fs::read_to_string(again.join(file)).unwrap();
         assert_eq!(t2.matches(&version).count(), 1, "{sample}: {t2}");
         // A name the dialect does not take is refused before anything is written.
-        let o = robomach(&["rewrite", path.to_str().unwrap(), "--feed-scale", "0.9", "--program-name", "bad\tname", "-o", dir.join("bad").to_str().unwrap()]);
+        let o = robomach(&[
+            "rewrite",
+            path.to_str().unwrap(),
+            "--feed-scale",
+            "0.9",
+            "--program-name",
+            "bad\tname",
+            "-o",
+            dir.join("bad").to_str().unwrap(),
+        ]);
         assert!(!o.status.success() && text(&o).1.contains("--program-name"), "{sample}: {:?}", text(&o));
         assert!(!dir.join("bad").exists(), "{sample}");
     }
     // An edit that changes nothing writes no header (the program stays byte for byte).
     let dir = scratch("label-none");
     let path = root().join("samples/gcode/bracket-finish.nc");
-    let o = robomach(&["rewrite", path.to_str().unwrap(), "--max-lines-per-page", "100000", "-o", dir.join("same.nc").to_str().unwrap()]);
+    let o = robomach(&[
+        "rewrite",
+        path.to_str().unwrap(),
+        "--max-lines-per-page",
+        "100000",
+        "-o",
+        dir.join("same.nc").to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{:?}", text(&o));
     assert_eq!(std::fs::read(dir.join("same.nc")).unwrap(), std::fs::read(&path).unwrap());
 }

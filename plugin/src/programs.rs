@@ -12,11 +12,11 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use robomach_postproc::inputs::job::{Job, ProgramSpec, nc_options, urdf_loader};
+use robomach_postproc::nc::program_label::label_program;
 use robomach_postproc::nc::registry::ProgramReadError;
 use robomach_postproc::nc::{Feed, Interpolation, NcOptions, NcProgram, SourceFile, Target};
 use robomach_postproc::outputs::programs::{Destination, file_name_of, write_rewritten};
 use robomach_postproc::pipeline::program_edits::rewrite_program;
-use robomach_postproc::nc::program_label::label_program;
 use robomach_postproc::pipeline::rewrite::{NumberRange, RewriteEdits, rewrite_edits, rewrite_label};
 use std::path::{Path, PathBuf};
 

@@ -31,9 +31,7 @@ fn peak_rss_kb() -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
+            s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
         })
         .unwrap_or(0)
 }
@@ -65,12 +63,17 @@ fn generate(dialect: &str, dir: &Path, bytes: usize) -> PathBuf {
         "inform" => {
             // INFORM numbers positions C00000..C99999: jobs of 90000 motions called from a main.
             let per_job = 90_000;
-            let mut main = String::from("/JOB\r\n//NAME THRU\r\n//POS\r\n///NPOS 0,0,0,0,0,0\r\n//INST\r\n///DATE 2026/01/01 00:00\r\n///ATTR SC,RW\r\n///GROUP1 RB1\r\nNOP\r\n");
+            let mut main = String::from(
+                "/JOB\r\n//NAME THRU\r\n//POS\r\n///NPOS 0,0,0,0,0,0\r\n//INST\r\n///DATE 2026/01/01 00:00\r\n///ATTR SC,RW\r\n///GROUP1 RB1\r\nNOP\r\n",
+            );
             let (mut written, mut job, mut i) = (0usize, 0usize, 0usize);
             while written < bytes {
                 job += 1;
                 let mut j = String::with_capacity(per_job * 80);
-                let _ = write!(j, "/JOB\r\n//NAME THRU{job}\r\n//POS\r\n///NPOS {per_job},0,0,0,0,0\r\n///USER 1\r\n///TOOL 1\r\n///POSTYPE USER\r\n///RECTAN\r\n///RCONF 1,0,0,0,0,0,0,0\r\n");
+                let _ = write!(
+                    j,
+                    "/JOB\r\n//NAME THRU{job}\r\n//POS\r\n///NPOS {per_job},0,0,0,0,0\r\n///USER 1\r\n///TOOL 1\r\n///POSTYPE USER\r\n///RECTAN\r\n///RCONF 1,0,0,0,0,0,0,0\r\n"
+                );
                 for c in 0..per_job {
                     let (x, y) = point(i + c);
                     let _ = write!(j, "C{c:05}={x:.3},{y:.3},-1.000,180.0000,0.0000,0.0000\r\n");
@@ -106,7 +109,10 @@ fn generate(dialect: &str, dir: &Path, bytes: usize) -> PathBuf {
             let mut i = 0;
             while t.len() < bytes {
                 let (x, y) = point(i);
-                let _ = writeln!(t, "        MoveL [[{x:.3},{y:.3},-1],[0,0,1,0],[0,0,0,0],[9E9,9E9,9E9,9E9,9E9,9E9]],v13,z1,tSpindle\\WObj:=wobjPart;");
+                let _ = writeln!(
+                    t,
+                    "        MoveL [[{x:.3},{y:.3},-1],[0,0,1,0],[0,0,0,0],[9E9,9E9,9E9,9E9,9E9,9E9]],v13,z1,tSpindle\\WObj:=wobjPart;"
+                );
                 i += 1;
             }
             t.push_str("    ENDPROC\nENDMODULE\n");
@@ -117,7 +123,9 @@ fn generate(dialect: &str, dir: &Path, bytes: usize) -> PathBuf {
             let n = bytes / 190;
             t.push_str("/PROG  THRU\n/ATTR\nOWNER\t\t= MNEDITOR;\nCOMMENT\t\t= \"throughput\";\n");
             let _ = write!(t, "LINE_COUNT\t= {};\n", n + 2);
-            t.push_str("PROTECT\t\t= READ_WRITE;\nDEFAULT_GROUP\t= 1,*,*,*,*;\n/MN\n   1:  UFRAME_NUM=1 ;\n   2:  UTOOL_NUM=1 ;\n");
+            t.push_str(
+                "PROTECT\t\t= READ_WRITE;\nDEFAULT_GROUP\t= 1,*,*,*,*;\n/MN\n   1:  UFRAME_NUM=1 ;\n   2:  UTOOL_NUM=1 ;\n",
+            );
             for k in 1..=n {
                 let _ = writeln!(t, "{:4}:L P[{k}] 13mm/sec CNT100    ;", k + 2);
             }
@@ -242,7 +250,8 @@ fn main() {
             let o = Command::new(&exe).args(["--one", d, op]).arg(&main).output().unwrap_or_else(|e| panic!("{e}"));
             let line = String::from_utf8_lossy(&o.stdout).trim().to_string();
             let mut words = line.splitn(3, ' ');
-            let (Some(s), Some(kb)) = (words.next().and_then(|s| s.parse::<f64>().ok()), words.next().and_then(|k| k.parse::<f64>().ok()))
+            let (Some(s), Some(kb)) =
+                (words.next().and_then(|s| s.parse::<f64>().ok()), words.next().and_then(|k| k.parse::<f64>().ok()))
             else {
                 println!("{d:8} {op:12} failed: {}", String::from_utf8_lossy(&o.stderr).lines().next().unwrap_or_default());
                 continue;

@@ -10,7 +10,13 @@ use std::path::Path;
 /// Export `program` with the settings of the job file `job_path` and its operation `operation`
 /// (1-based) to `out` (default: `PROGRAM-interchange.xlsx` beside the program); a KRL program
 /// with the controller's `config_dat` (default: the job's, else the one beside the program).
-pub fn run(program: &Path, job_path: &Path, out: Option<&Path>, operation: usize, config_dat: Option<&Path>) -> Result<String, String> {
+pub fn run(
+    program: &Path,
+    job_path: &Path,
+    out: Option<&Path>,
+    operation: usize,
+    config_dat: Option<&Path>,
+) -> Result<String, String> {
     if operation == 0 {
         return Err("--operation: expected the 1-based number of an [[operation]] of the job, got 0".into());
     }

@@ -255,7 +255,10 @@ mod tests {
                     }
                     out
                 };
-                assert!(fb.text == fa.text || fb.text.contains(&format!("robomach {} rewrite", env!("CARGO_PKG_VERSION"))), "{prog}: a changed file has the header");
+                assert!(
+                    fb.text == fa.text || fb.text.contains(&format!("robomach {} rewrite", env!("CARGO_PKG_VERSION"))),
+                    "{prog}: a changed file has the header"
+                );
                 for l in removed_lines(&plain(&fa.text, false), &plain(&fb.text, true)) {
                     assert!(allowed.contains(&l), "{prog}: {}: line {} changed: {:?}", fa.name, l + 1, fa.text.lines().nth(l));
                 }

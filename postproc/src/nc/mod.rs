@@ -17,8 +17,8 @@ pub mod gcode_program;
 pub mod inform;
 pub mod krl;
 pub mod motion_toolpath;
-pub mod rapid;
 pub mod program_label;
+pub mod rapid;
 pub mod registry;
 pub mod text_edit;
 

@@ -259,7 +259,8 @@ fn krl_header(text: String, lines: &[String]) -> Result<String, String> {
 }
 
 fn rapid_header(text: String, lines: &[String]) -> Result<String, String> {
-    let module = find_line(&text, |t| starts_ic(t, "MODULE ")).ok_or("expected a MODULE line (the header comment goes after it)")?;
+    let module =
+        find_line(&text, |t| starts_ic(t, "MODULE ")).ok_or("expected a MODULE line (the header comment goes after it)")?;
     let indent: String = lines_of(&text)
         .nth(module + 1)
         .map(|l| l.chars().take_while(|c| *c == ' ' || *c == '\t').collect())
@@ -306,7 +307,13 @@ fn fanuc_header(text: &str, lines: &[String]) -> Result<String, String> {
             if starts_ic(t, "LINE_COUNT") {
                 let indent = &l[..l.len() - t.len()];
                 let key_end = t.find('=').map_or(t.len(), |i| i + 1);
-                let line_end = if l.ends_with("\r\n") { "\r\n" } else if l.ends_with('\n') { "\n" } else { "" };
+                let line_end = if l.ends_with("\r\n") {
+                    "\r\n"
+                } else if l.ends_with('\n') {
+                    "\n"
+                } else {
+                    ""
+                };
                 out.push_str(indent);
                 out.push_str(&t[..key_end]);
                 out.push_str(&format!(" {total};{line_end}"));
@@ -392,7 +399,9 @@ fn rename(kind: DialectKind, files: &mut [SourceFile], name: &str) -> Result<(),
             let digits = name.strip_prefix(['O', 'o']).unwrap_or(name);
             let text = std::mem::take(&mut files[0].text);
             files[0].text = match gcode_o_line(&text) {
-                Some(_) => replace_word_after(&text, "O", digits, |c| !c.is_ascii_digit()).ok_or_else(|| not_found("an O number"))?,
+                Some(_) => {
+                    replace_word_after(&text, "O", digits, |c| !c.is_ascii_digit()).ok_or_else(|| not_found("an O number"))?
+                }
                 None => {
                     let after = find_line(&text, |t| t.trim_start_matches('\u{feff}') == "%");
                     insert_after(text, after, &[format!("O{digits}")], |l| l.to_string(), |_| false)
@@ -406,7 +415,13 @@ fn rename(kind: DialectKind, files: &mut [SourceFile], name: &str) -> Result<(),
                 Some(i) => {
                     let (a, b) = (line_start(&text, i), line_start(&text, i + 1));
                     let l = &text[a..b];
-                    let eol = if l.ends_with("\r\n") { "\r\n" } else if l.ends_with('\n') { "\n" } else { "" };
+                    let eol = if l.ends_with("\r\n") {
+                        "\r\n"
+                    } else if l.ends_with('\n') {
+                        "\n"
+                    } else {
+                        ""
+                    };
                     text.replace_range(a..b, &format!("PARTNO / {name}{eol}"));
                     text
                 }
@@ -417,7 +432,8 @@ fn rename(kind: DialectKind, files: &mut [SourceFile], name: &str) -> Result<(),
             };
         }
         DialectKind::Inform => {
-            let t = replace_word_after(&files[0].text, "//NAME", name, char::is_whitespace).ok_or_else(|| not_found("a //NAME line"))?;
+            let t = replace_word_after(&files[0].text, "//NAME", name, char::is_whitespace)
+                .ok_or_else(|| not_found("a //NAME line"))?;
             files[0].text = t;
             renamed(&mut files[0], name);
         }
@@ -440,7 +456,8 @@ fn rename(kind: DialectKind, files: &mut [SourceFile], name: &str) -> Result<(),
             renamed(&mut files[0], name);
             // its data list
             if let Some(d) = files.iter_mut().skip(1).find(|f| {
-                stem_of(f).eq_ignore_ascii_case(&old) && Path::new(&f.name).extension().is_some_and(|e| e.eq_ignore_ascii_case("dat"))
+                stem_of(f).eq_ignore_ascii_case(&old)
+                    && Path::new(&f.name).extension().is_some_and(|e| e.eq_ignore_ascii_case("dat"))
             }) {
                 let t = replace_word_after(&d.text, "DEFDAT ", name, ident_end)
                     .ok_or_else(|| format!("{}: expected a DEFDAT line to rename the program", d.name))?;
@@ -453,7 +470,10 @@ fn rename(kind: DialectKind, files: &mut [SourceFile], name: &str) -> Result<(),
     let file_name = |f: &SourceFile| Path::new(&f.name).file_name().map(|n| n.to_string_lossy().to_ascii_lowercase());
     for (i, a) in files.iter().enumerate() {
         if files[..i].iter().any(|b| file_name(a) == file_name(b)) {
-            return Err(format!("--program-name {name}: the rewritten program already has a file {}: expected another name", a.name));
+            return Err(format!(
+                "--program-name {name}: the rewritten program already has a file {}: expected another name",
+                a.name
+            ));
         }
     }
     Ok(())

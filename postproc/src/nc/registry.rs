@@ -260,7 +260,9 @@ pub fn read_program(path: &Path, options: &NcOptions) -> Result<NcProgram, Progr
             }
             if krl && file_ext == "src" {
                 // KRL: a .src is followed by its .dat
-                if let Some(dat) = p.file_stem().and_then(|s| s.to_str()).and_then(|stem| folder.find(&format!("{stem}.dat"), "dat")) {
+                if let Some(dat) =
+                    p.file_stem().and_then(|s| s.to_str()).and_then(|stem| folder.find(&format!("{stem}.dat"), "dat"))
+                {
                     queue.push(dat);
                 }
             }
@@ -275,19 +277,16 @@ pub fn read_program(path: &Path, options: &NcOptions) -> Result<NcProgram, Progr
         if wanted_procs.is_empty() {
             break;
         }
-        let index = match &mut modules {
-            Some(m) => m,
-            None => {
-                let mut m = Vec::new();
-                for f in folder.rapid_modules() {
-                    if !seen.contains(&f.canonicalize().unwrap_or_else(|_| f.clone())) {
-                        let procs = read_text(&f).map(|t| rapid_procs(&t)).unwrap_or_default();
-                        m.push((f, procs));
-                    }
+        let index = modules.get_or_insert_with(|| {
+            let mut m = Vec::new();
+            for f in folder.rapid_modules() {
+                if !seen.contains(&f.canonicalize().unwrap_or_else(|_| f.clone())) {
+                    let procs = read_text(&f).map(|t| rapid_procs(&t)).unwrap_or_default();
+                    m.push((f, procs));
                 }
-                modules.insert(m)
             }
-        };
+            m
+        });
         for name in std::mem::take(&mut wanted_procs) {
             if let Some(i) = index.iter().position(|(_, procs)| procs.contains(&name)) {
                 queue.push(index.swap_remove(i).0);

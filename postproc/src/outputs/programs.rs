@@ -104,9 +104,8 @@ pub fn write_rewritten(
             }
         }
         Destination::Output(target) => {
-            let as_dir = target.is_dir()
-                || target.extension().is_none()
-                || target.as_os_str().to_string_lossy().ends_with(['/', '\\']);
+            let as_dir =
+                target.is_dir() || target.extension().is_none() || target.as_os_str().to_string_lossy().ends_with(['/', '\\']);
             if !as_dir && rewritten.len() > 1 {
                 return Err(format!(
                     "{}: the rewritten program has {} files: expected a directory for -o (an existing one, a path ending in / or a path without an extension)",
@@ -131,7 +130,8 @@ pub fn write_rewritten(
             if as_dir {
                 let names: Vec<String> = rewritten.iter().map(file_name_of).collect();
                 let set: Vec<(&str, &[u8])> = names.iter().zip(rewritten).map(|(n, f)| (n.as_str(), f.text.as_bytes())).collect();
-                write_atomic_set(target, &set).map_err(|e| format!("{}: cannot write the program's files: {e}", target.display()))?;
+                write_atomic_set(target, &set)
+                    .map_err(|e| format!("{}: cannot write the program's files: {e}", target.display()))?;
             } else if let Some(f) = rewritten.first() {
                 if let Some(parent) = target.parent().filter(|p| !p.as_os_str().is_empty()) {
                     std::fs::create_dir_all(parent)

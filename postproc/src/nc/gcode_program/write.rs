@@ -277,7 +277,9 @@ pub(super) fn gap_numbers(prev: Option<f64>, next: Option<f64>, count: usize) ->
 /// renumbering would break.
 pub(super) fn refers_to_block_numbers(text: &str) -> bool {
     let upper = text.to_ascii_uppercase();
-    upper.contains("GOTO") || upper.contains("M97") || upper.match_indices("M99").any(|(i, _)| upper[i + 3..].trim_start().starts_with('P'))
+    upper.contains("GOTO")
+        || upper.contains("M97")
+        || upper.match_indices("M99").any(|(i, _)| upper[i + 3..].trim_start().starts_with('P'))
 }
 
 /// The byte range of a block's N-word digits in `line` (after indentation and a block delete

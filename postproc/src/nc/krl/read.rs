@@ -870,7 +870,8 @@ pub(crate) fn parse_modules<'a>(files: &'a [SourceFile], sink: &mut Sink<'a>, ge
     for d in dats {
         let st = stem(&files[d].name);
         let owner = modules.iter().position(|m| m.dat.is_none() && stem(&files[m.src].name).eq_ignore_ascii_case(st));
-        let config = st.eq_ignore_ascii_case("$config") || defdat_name(&files[d].text).is_some_and(|n| n.eq_ignore_ascii_case("$config"));
+        let config =
+            st.eq_ignore_ascii_case("$config") || defdat_name(&files[d].text).is_some_and(|n| n.eq_ignore_ascii_case("$config"));
         if owner.is_none() && !config {
             let l = Line { start: 0, end: files[d].text.find('\n').unwrap_or(files[d].text.len()), next: 0, no: 1 };
             p.sink.warn(

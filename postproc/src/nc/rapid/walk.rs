@@ -20,9 +20,35 @@ pub const MAX_CALL_DEPTH: usize = 64;
 /// Lower-case words that stand alone before `;` without being calls of a program's PROCs:
 /// keywords and RAPID's parameterless instructions (RAPID reference manual, instructions).
 pub const NON_CALL_WORDS: &[&str] = &[
-    "return", "exit", "stop", "break", "exitcycle", "stopmove", "startmove", "storepath", "restopath", "clearpath",
-    "tperase", "pdispoff", "eoffsoff", "corrclear", "resetretrycount", "stopmovereset", "spystop", "retry", "trynext",
-    "raise", "endproc", "endfunc", "endtrap", "endmodule", "else", "endif", "endfor", "endwhile", "endtest",
+    "return",
+    "exit",
+    "stop",
+    "break",
+    "exitcycle",
+    "stopmove",
+    "startmove",
+    "storepath",
+    "restopath",
+    "clearpath",
+    "tperase",
+    "pdispoff",
+    "eoffsoff",
+    "corrclear",
+    "resetretrycount",
+    "stopmovereset",
+    "spystop",
+    "retry",
+    "trynext",
+    "raise",
+    "endproc",
+    "endfunc",
+    "endtrap",
+    "endmodule",
+    "else",
+    "endif",
+    "endfor",
+    "endwhile",
+    "endtest",
 ];
 
 /// Predefined speeddata (RAPID reference manual, "speeddata", predefined data): name and
