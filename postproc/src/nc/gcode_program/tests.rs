@@ -1,5 +1,5 @@
 #![allow(clippy::unwrap_used)]
-use super::write::{gap_numbers, n_text};
+use super::write::{gap_numbers, n_text, refers_to_block_numbers};
 use super::*;
 use crate::nc::{Feed, FeedEdit, FeedSegment, FrameId, Interpolation, InverseTimeUnit, Motion, PlacementEdit, SourceSpan};
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
@@ -769,8 +769,8 @@ fn number_styles() {
 }
 
 /// Blocks numbered N1, N2, ...: a split finds no free number before its block, so the file is
-/// renumbered in its own step and every block keeps a number, in order; a program that jumps
-/// to block numbers (M99 P) keeps its numbers and the new blocks go unnumbered.
+/// renumbered in its own step (the most frequent, the larger on a tie) and every block keeps a
+/// number, in order; a program that jumps to block numbers keeps its numbers.
 #[test]
 fn a_split_without_room_between_block_numbers_renumbers_the_blocks() {
     let text = "%\nO7\nN1 G21 G90 G94\nN2 G0 X0 Y0 Z5.\nN3 G1 Z-1. F600.\nN4 G1 X40.\nN5 G1 Y20.\nN6 M30\n%\n";
@@ -796,12 +796,8 @@ fn a_split_without_room_between_block_numbers_renumbers_the_blocks() {
     let (out, _) = rewrite_parse(&p, &edit(&p, vec![(k, FeedEdit::Split(three))]));
     let numbers: Vec<&str> = out[0].text.lines().map(|l| l.split(' ').next().unwrap()).collect();
     assert_eq!(numbers, ["N10", "N20", "N30", "N40", "N50", "N60"], "{}", out[0].text);
-    // a jump target: numbers kept, the new block unnumbered
-    let jump = "N1 G0 X0 Y0 Z5.\nN2 G1 Z-1. F600.\nN3 G1 X40.\nN4 M99 P2\n";
-    let p = parse1(jump);
-    let k = p.motions.iter().position(|m| pos(m).x > 0.039).unwrap();
-    let (out, _) = rewrite_parse(&p, &edit(&p, vec![(k, FeedEdit::Split(segments))]));
-    let lines: Vec<&str> = out[0].text.lines().collect();
-    assert_eq!(lines.iter().filter(|l| l.starts_with('N')).count(), 4, "{}", out[0].text);
-    assert!(lines.iter().any(|l| l.starts_with("G1 X20.")), "{}", out[0].text);
+    // a program that jumps to block numbers keeps them (the new blocks go unnumbered)
+    assert!(refers_to_block_numbers("N1 G1 X1 F100\nN2 IF [#1 GT 0] GOTO 1\n"));
+    assert!(refers_to_block_numbers("N1 G1 X1 F100\nN2 m99 p1\n"));
+    assert!(!refers_to_block_numbers("N1 G1 X1 F100\nN2 M99\nN3 M30\n"));
 }

@@ -301,7 +301,7 @@ fn leading_n_digits(line: &str) -> Option<(usize, usize)> {
 
 /// `text` with its block numbers renumbered in order: the first keeps its number, each next
 /// numbered block takes the previous one plus the step the file `original` numbers its blocks
-/// with (its most frequent positive step, else 1); zero padding is kept. Unnumbered blocks
+/// with (its most frequent positive step, the larger on a tie, else 1); zero padding is kept. Unnumbered blocks
 /// stay unnumbered.
 pub(super) fn renumber_blocks(original: &str, text: &str) -> String {
     let numbers = |t: &str| -> Vec<u64> {
@@ -314,7 +314,7 @@ pub(super) fn renumber_blocks(original: &str, text: &str) -> String {
             *steps.entry(w[1] - w[0]).or_default() += 1;
         }
     }
-    let step = steps.iter().max_by_key(|(s, n)| (**n, std::cmp::Reverse(**s))).map_or(1, |(s, _)| *s);
+    let step = steps.iter().max_by_key(|(s, n)| (**n, **s)).map_or(1, |(s, _)| *s);
     let mut next: Option<u64> = None;
     let mut out = String::with_capacity(text.len() + text.len() / 50);
     for l in text.split_inclusive('\n') {
