@@ -693,6 +693,14 @@ fn paged_output_of_every_paging_dialect_reads_back_to_the_same_motions() {
         let o = robomach(&["rewrite", path.to_str().unwrap(), "--max-lines-per-page", lines, "-o", out.to_str().unwrap()]);
         assert!(o.status.success(), "{sample}: {:?}", text(&o));
         let pages = std::fs::read_dir(&out).unwrap().count();
+        // every page, header comment included, within the limit
+        let limit: usize = lines.parse().unwrap();
+        for e in std::fs::read_dir(&out).unwrap() {
+            let p = e.unwrap().path();
+            let t = std::fs::read_to_string(&p).unwrap();
+            let changed = std::fs::read_to_string(path.with_file_name(p.file_name().unwrap())).ok() != Some(t.clone());
+            assert!(!changed || t.lines().count() <= limit, "{sample}: {}: {} lines", p.display(), t.lines().count());
+        }
         let before = motions_of(&path);
         let main = out.join(path.file_name().unwrap());
         let after = motions_of(&main);

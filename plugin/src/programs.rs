@@ -315,10 +315,11 @@ impl PyProgram {
                     .map_err(|e| Box::new(Failure::from(e)))?;
                 &reread
             };
-            let e = rewrite_edits(program, &self.path, job.as_ref(), &options, &edits)
+            let mut e = rewrite_edits(program, &self.path, job.as_ref(), &options, &edits)
                 .map_err(|m| Box::new(Failure::other(m, None)))?;
+            let label = rewrite_label(&edits, &e, program_name);
+            label.make_room(program.dialect, &mut e).map_err(|m| Box::new(Failure::other(m, None)))?;
             let files = rewrite_program(program, &e, &options).map_err(|d| Box::new(Failure::from(d)))?;
-            let label = rewrite_label(&edits, &e, files.len(), program_name);
             label_program(program.dialect, &program.files, files, &label).map_err(|m| Box::new(Failure::other(m, None)))
         });
         let files = files.map_err(|e| to_py_err(py, *e))?;

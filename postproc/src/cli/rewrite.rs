@@ -51,9 +51,11 @@ pub fn run(req: &RewriteRequest, load_job: &dyn Fn(&Path) -> Result<Job, String>
         options.krl_config_dat = Some(c.clone());
     }
     let program = read_program(&req.program, &options).map_err(|e| e.to_string())?;
-    let edits = rewrite_edits(&program, &req.program, job.as_ref(), &options, &req.edits)?;
+    let mut edits = rewrite_edits(&program, &req.program, job.as_ref(), &options, &req.edits)?;
+    let label = rewrite_label(&req.edits, &edits, req.program_name.clone());
+    label.check_name(program.dialect)?;
+    label.make_room(program.dialect, &mut edits)?;
     let files = rewrite_program(&program, &edits, &options).map_err(|e| e.to_string())?;
-    let label = rewrite_label(&req.edits, &edits, files.len(), req.program_name.clone());
     let files = label_program(program.dialect, &program.files, files, &label)?;
     let written = write_rewritten(&program, &files, destination)?;
     let mut t = String::new();

@@ -64,6 +64,31 @@ impl ProgramLabel {
         out
     }
 
+    /// How many lines the header takes in a file of dialect `kind`.
+    pub fn header_line_count(&self, kind: DialectKind) -> usize {
+        let lines = self.header_lines();
+        match kind {
+            DialectKind::Inform | DialectKind::FanucLs => short_lines(&lines).len(),
+            _ => lines.len(),
+        }
+    }
+
+    /// Make room for the header on every page: a page limit of `edits` is lowered by the
+    /// header's lines, so that a labelled page still has at most the lines asked for. Error
+    /// when the limit leaves no room for the program's own lines.
+    pub fn make_room(&self, kind: DialectKind, edits: &mut super::ProgramEdits) -> Result<(), String> {
+        let Some(n) = edits.max_lines_per_file else { return Ok(()) };
+        let header = self.header_line_count(kind);
+        if n <= header + 1 {
+            return Err(format!(
+                "--max-lines-per-page {n}: the header comment takes {header} lines of each page: expected more than {}",
+                header + 1
+            ));
+        }
+        edits.max_lines_per_file = Some(n - header);
+        Ok(())
+    }
+
     /// Check the new name against the dialect's rules; errors say what is expected.
     pub fn check_name(&self, kind: DialectKind) -> Result<(), String> {
         let Some(n) = &self.program_name else { return Ok(()) };
@@ -496,6 +521,16 @@ mod tests {
             deviation_basis: String::new(),
             program_name: name.map(str::to_string),
         }
+    }
+
+    #[test]
+    fn pages_keep_room_for_the_header() {
+        let l = label(None);
+        let mut e = crate::nc::ProgramEdits { max_lines_per_file: Some(40), ..Default::default() };
+        l.make_room(DialectKind::Inform, &mut e).unwrap();
+        assert_eq!(e.max_lines_per_file, Some(40 - short_lines(&l.header_lines()).len()));
+        let mut e = crate::nc::ProgramEdits { max_lines_per_file: Some(3), ..Default::default() };
+        assert!(l.make_room(DialectKind::Gcode, &mut e).unwrap_err().contains("header"));
     }
 
     #[test]

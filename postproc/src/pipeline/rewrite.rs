@@ -88,9 +88,8 @@ impl RewriteEdits {
     }
 
     /// What the edits change, one phrase each, for the rewritten program's header
-    /// ([`crate::nc::program_label`]): `feeds` cutting motions got a new feed, the program was
-    /// written as `files` files.
-    pub fn describe(&self, feeds: usize, files: usize) -> Vec<String> {
+    /// ([`crate::nc::program_label`]): `feeds` cutting motions got a new feed.
+    pub fn describe(&self, feeds: usize) -> Vec<String> {
         let mut out = Vec::new();
         let range = match (self.motions, self.lines) {
             (Some(m), _) => format!(" of motions {}-{}", m.first, m.last),
@@ -108,18 +107,18 @@ impl RewriteEdits {
             out.push(format!("workpiece placed at {x}, {y}, {z} mm{r}"));
         }
         if let Some(n) = self.max_lines_per_page {
-            out.push(format!("paged at {n} lines per file, {files} files"));
+            out.push(format!("paged at {n} lines per file"));
         }
         out
     }
 }
 
-/// The header and name of a program rewritten offline with `req` (its `edits` written as
-/// `files` files; [`crate::nc::program_label`]): what changed, no predicted deviation (an
-/// offline rewrite runs no simulation), and the new name, if any.
-pub fn rewrite_label(req: &RewriteEdits, edits: &ProgramEdits, files: usize, program_name: Option<String>) -> ProgramLabel {
+/// The header and name of a program rewritten offline with `req` and its `edits`
+/// ([`crate::nc::program_label`]): what changed, no predicted deviation (an offline rewrite
+/// runs no simulation), and the new name, if any.
+pub fn rewrite_label(req: &RewriteEdits, edits: &ProgramEdits, program_name: Option<String>) -> ProgramLabel {
     ProgramLabel {
-        changes: req.describe(edits.feeds.len(), files),
+        changes: req.describe(edits.feeds.len()),
         max_deviation: None,
         left_out: 0,
         deviation_basis: String::new(),
