@@ -103,17 +103,17 @@ fn called_files(ext: &str, text: &str) -> Vec<Callee> {
         let t = line.trim();
         match ext {
             "jbi" => {
-                if t.len() > 9 && find_ignore_case(t, "CALL JOB:").is_some() {
-                    if let Some(name) = word_after(t, "CALL JOB:", |c| !c.is_whitespace()) {
-                        out.push(Callee::File(format!("{name}.JBI")));
-                    }
+                if t.len() > 9
+                    && let Some(name) = word_after(t, "CALL JOB:", |c| !c.is_whitespace())
+                {
+                    out.push(Callee::File(format!("{name}.JBI")));
                 }
             }
             "ls" => {
-                if t.len() > 5 && find_ignore_case(t, "CALL ").is_some() {
-                    if let Some(name) = word_after(t, "CALL ", |c| c.is_ascii_alphanumeric() || *c == '_') {
-                        out.push(Callee::File(format!("{name}.LS")));
-                    }
+                if t.len() > 5
+                    && let Some(name) = word_after(t, "CALL ", |c| c.is_ascii_alphanumeric() || *c == '_')
+                {
+                    out.push(Callee::File(format!("{name}.LS")));
                 }
             }
             "cl" | "cls" | "apt" | "cldata" => {}
@@ -131,15 +131,13 @@ fn called_files(ext: &str, text: &str) -> Vec<Callee> {
                 }
             }
             _ => {
-                if t.contains("98") {
-                    if let Some(i) = find_ignore_case(t, "M98") {
-                        let rest = t[i + 3..].trim_start();
-                        if let Some(p) = rest.strip_prefix(['P', 'p']) {
-                            let n: String = p.trim_start().chars().take_while(char::is_ascii_digit).collect();
-                            if !n.is_empty() {
-                                out.push(Callee::File(format!("O{n}")));
-                            }
-                        }
+                if t.contains("98")
+                    && let Some(i) = find_ignore_case(t, "M98")
+                    && let Some(p) = t[i + 3..].trim_start().strip_prefix(['P', 'p'])
+                {
+                    let n: String = p.trim_start().chars().take_while(char::is_ascii_digit).collect();
+                    if !n.is_empty() {
+                        out.push(Callee::File(format!("O{n}")));
                     }
                 }
             }
