@@ -874,7 +874,8 @@ fn rewritten_programs_say_what_they_are_and_take_a_new_name_in_every_dialect() {
         let version = format!("{comment}{} rewrite", env!("CARGO_PKG_VERSION"));
         assert!(t.contains(&version), "{sample}: the header names robomach and its version: {t}");
         assert!(t.contains("changed: feeds x0.9 on"), "{sample}: what was changed: {t}");
-        assert!(t.contains("predicted max deviation: not computed"), "{sample}: {t}");
+        // (INFORM and Fanuc wrap comments at 32 characters)
+        assert!(t.contains("robomach predicted max") && t.contains("not computed"), "{sample}: {t}");
         // It reads back to the same motions as the program rewritten without a label.
         let before = motions_of(&path);
         let after = motions_of(&main);
