@@ -972,6 +972,7 @@ impl<'p> Writer<'p> {
             return Err("a move of zero length cannot be split".into());
         }
         let n = segments.len();
+        let numbers = self.split_numbers(m, n - 1);
         let line = self.text(m.file, m.line_start, m.line_end);
         let sep = self.sep();
         let eol = self.eol.get(m.file).copied().unwrap_or("\n");
@@ -985,7 +986,6 @@ impl<'p> Writer<'p> {
             Some(a) => arc_point(a, f),
             None => g.start + (g.end - g.start) * f,
         };
-        let numbers = self.split_numbers(m, n - 1);
         let own_n = m.n_word.map(|w| self.text(m.file, w.1, w.2));
         let trimmed = line.trim_start();
         let prefix = match trimmed.strip_prefix('/') {
