@@ -9,7 +9,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-use calamine::{Reader, Xlsx, open_workbook};
+use calamine::{DataType as _, Reader, Xlsx, open_workbook};
 use std::io::Read as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -239,8 +239,10 @@ fn check_in_browser(browser: &Path, report: &Path, expected_plots: &[&str]) -> P
         assert!(b[2] >= 300 && b[3] >= 150, "plot {id} has a usable size: {b:?}");
         assert!(b[0] + b[2] <= 1280 && b[1] + b[3] <= height, "plot {id} inside the page: {b:?}");
         let n = coloured_pixels(&img, *b);
-        // A flat line (constant feed) over part of the axis is a few hundred pixels; blank is 0.
-        assert!(n >= 150, "plot {id} at {b:?} shows drawn data ({n} coloured pixels)");
+        // A flat line (constant feed) over part of the axis is a few hundred pixels; the
+        // trade-off plot is a handful of schedules (markers and a short polyline); blank is 0.
+        let least = if id == "trade-off" { 60 } else { 150 };
+        assert!(n >= least, "plot {id} at {b:?} shows drawn data ({n} coloured pixels)");
     }
     // The detectors can fail: a blank box has no coloured pixels, a faulty page logs.
     assert_eq!(coloured_pixels(&img, [0, height - 20, 1280, 20]), 0, "the page's bottom margin is blank");
@@ -387,6 +389,40 @@ fn deviation_workbook_has_charts_and_colour_scales() {
         assert!(points_xml.contains(&format!("<conditionalFormatting sqref=\"{c}2:{c}{}\">", n + 1)), "colour scale on {h}");
     }
     assert!(points_xml.matches("<colorScale>").count() >= 16, "one three-colour scale per deviation column");
+    // Direction: a signed column's scale is centred at 0 and symmetric (the worst undercut is as
+    // red-or-blue as the worst overcut, never green); magnitudes run from 0 over the tolerance.
+    let rule = |h: &str| -> String {
+        let c = letter(col(h));
+        let start = points_xml.find(&format!("<conditionalFormatting sqref=\"{c}2:{c}{}\">", n + 1)).unwrap();
+        let end = start + points_xml[start..].find("</conditionalFormatting>").unwrap();
+        points_xml[start..end].to_string()
+    };
+    let values = |r: &str| -> Vec<f64> {
+        r.split("<cfvo type=\"num\" val=\"").skip(1).map(|v| v[..v.find('"').unwrap()].parse().unwrap()).collect()
+    };
+    let largest =
+        |h: &str| -> f64 { points.rows().skip(1).filter_map(|r| r[col(h)].get_float()).map(f64::abs).fold(0.0, f64::max) };
+    for h in ["dy base mean [mm]", "SLE [mm]", "wall-normal mean [mm]"] {
+        let v = values(&rule(h));
+        assert_eq!(v.len(), 3, "{h}: min, 0, max numbers: {}", rule(h));
+        assert!(v[1] == 0.0 && v[0] == -v[2] && v[2] > 0.0, "{h}: centred at 0: {v:?}");
+        assert!((v[2] - largest(h)).abs() <= 1e-9 * v[2].max(1e-12), "{h}: spans the largest |value| {}: {v:?}", largest(h));
+        assert!(rule(h).contains("FF5A8AC6") && rule(h).contains("FFFFFFFF") && rule(h).contains("FFF8696B"), "{h}");
+    }
+    let v = values(&rule("|d| mean [mm]"));
+    assert!(v[0] == 0.0 && v[1] > 0.0 && v[2] >= 2.0 * v[1], "magnitude: 0, tolerance, max: {v:?}");
+    // Charts against the path length, the deviation magnitude with the tolerance line.
+    let x = letter(col("path length [mm]"));
+    assert_eq!(all.matches(&format!("Points!${x}$2:${x}${}", n + 1)).count(), 9, "every series against the path length");
+    assert!(all.contains("path length [mm]") && !all.contains("point index"));
+    assert!(all.contains("<c:v>tolerance</c:v>") || all.contains(">tolerance<"), "the tolerance line");
+    // Deterministic: a second run on the same inputs (the same folder: the workbook names the
+    // job file's path) writes the same bytes.
+    let first_bytes = std::fs::read(&xlsx).unwrap();
+    run_ok(&["demo", "--out", out.to_str().unwrap()]);
+    assert_eq!(first_bytes, std::fs::read(&xlsx).unwrap(), "same bytes");
+    // Frozen header row on the points sheet.
+    assert!(points_xml.contains("ySplit=\"1\"") && points_xml.contains("state=\"frozen\""));
     assert!(!points_xml.contains(&format!("sqref=\"{}2:", letter(col("q1 [deg]")))), "none on joint angles");
 }
 
@@ -401,7 +437,7 @@ fn stiffness_map_workbook_has_heatmap_scales_and_profile_charts() {
     let r = wb.worksheet_range(&first).unwrap();
     assert!(r.get_value((3, 1)).is_some(), "grid values");
     let parts = XlsxParts::read(&xlsx);
-    assert_eq!(parts.charts.len(), 6, "K_x, K_y, K_z profiles per slice");
+    assert_eq!(parts.charts.len(), 8, "K_x, K_y, K_z and principal K_min profiles per slice");
     // 5 x 5 grid: K_x at B4:F8, K_y at I4:M8, K_z at P4:T8.
     let s = parts.sheet(&first);
     for range in ["B4:F8", "I4:M8", "P4:T8"] {

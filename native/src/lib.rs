@@ -14,6 +14,7 @@
 //! file formats live in `robomach-postproc`.
 
 pub mod cell;
+pub mod chatter;
 pub mod compensation;
 pub mod craig_bampton;
 pub mod deviation;
@@ -29,6 +30,7 @@ pub mod milling_forces;
 pub mod modal_analysis;
 pub mod multibody_assembly;
 pub mod nested_dissection;
+pub mod opw_kinematics;
 pub mod placement;
 pub mod process_dynamics;
 pub mod quasi_static;

@@ -177,7 +177,7 @@ fn one(dialect: &str, op: &str, path: &Path) -> Result<String, String> {
             let p = read_program(path, &options).map_err(|e| e.to_string())?;
             let t_read = start.elapsed().as_secs_f64();
             let req = RewriteEdits { feed_scale: Some(0.9), ..RewriteEdits::default() };
-            let edits = rewrite_edits(&p, path, None, &options, &req)?;
+            let edits = rewrite_edits(&p, path, None, &options, &req)?.edits;
             let files = rewrite_program(&p, &edits, &options).map_err(|e| e.to_string())?;
             let t_edit = start.elapsed().as_secs_f64() - t_read;
             let out = path.with_file_name(format!("rewritten-{dialect}/"));
@@ -190,8 +190,8 @@ fn one(dialect: &str, op: &str, path: &Path) -> Result<String, String> {
             let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
             std::fs::write(&job, demo_job_toml(&name)).map_err(|e| e.to_string())?;
             let out = path.with_file_name(format!("export-{dialect}.xlsx"));
-            let t = robomach_postproc::cli::export_excel::run(path, &job, Some(&out), 1, None)?;
-            t.lines().next().unwrap_or_default().to_string()
+            let t = robomach_postproc::cli::export_excel::run(path, &job, Some(&out), 1, None, true)?;
+            t.text.lines().next().unwrap_or_default().to_string()
         }
         "gcode-crate" => {
             let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;

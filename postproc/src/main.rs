@@ -40,6 +40,10 @@ enum Command {
         /// (periodic steady state per point); outputs `*-dynamic-*` beside the quasi-static ones.
         #[arg(long)]
         dynamic: Option<String>,
+        /// Exit 0 even when points are unreachable, out of the joint limits or near a singularity
+        /// (they are N/A in the outputs either way).
+        #[arg(long)]
+        allow_unreachable: bool,
     },
     /// The 6x6 Cartesian stiffness and the Eq. 15 stiffnesses at one pose.
     Stiffness {
@@ -61,11 +65,19 @@ enum Command {
         /// Output directory (default: the job's [output] directory).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Largest accepted ratio of the scheduled to the programmed feed-move time (overrides
+        /// the job's [optimize] max_cycle_time_ratio; default 1.5).
+        #[arg(long)]
+        max_cycle_time_ratio: Option<f64>,
+        /// Exit 0 even when the optimized plan has points the robot cannot follow.
+        #[arg(long)]
+        allow_unreachable: bool,
     },
     /// Rewrite a robot or NC program (INFORM, KRL, RAPID, Fanuc LS, G-code, APT) without
     /// optimization: new feeds, a new workpiece placement, pages; every other byte is kept.
     Rewrite(RewriteArgs),
     /// Eq. 15 stiffness maps on a grid above the rotary table.
+    #[command(allow_negative_numbers = true)]
     StiffnessMap {
         /// Take robot, cell and TCP from this job file (default: the GP225 demo cell).
         #[arg(long)]
@@ -85,6 +97,7 @@ enum Command {
     },
     /// Reduce a link's Gmsh MSH 4.1 mesh by Craig-Bampton into a superelement (JSON) for the
     /// flexible-link model; the mesh is in the robot base frame at the zero pose.
+    #[command(allow_negative_numbers = true)]
     ReduceLink {
         /// The mesh (.msh, MSH 4.1 ASCII, tetrahedra and/or hexahedra).
         mesh: PathBuf,
@@ -111,6 +124,7 @@ enum Command {
         out: Option<PathBuf>,
     },
     /// Natural frequencies and mode shapes at one pose (Eq. 7); writes modes.csv, mode-shapes.csv, modes.xlsx.
+    #[command(allow_negative_numbers = true)]
     Modes {
         #[command(flatten)]
         model: DynamicModelArgs,
@@ -122,6 +136,7 @@ enum Command {
         out: PathBuf,
     },
     /// 3x3 tool-point receptance FRF at one pose; writes frf.csv and frf.xlsx (um/N, deg).
+    #[command(allow_negative_numbers = true)]
     Frf {
         #[command(flatten)]
         model: DynamicModelArgs,
@@ -159,6 +174,9 @@ enum Command {
         /// the one beside the program).
         #[arg(long)]
         config_dat: Option<PathBuf>,
+        /// Exit 0 even when points are unreachable, out of the joint limits or near a singularity.
+        #[arg(long)]
+        allow_unreachable: bool,
     },
     /// List the built-in work materials.
     Materials,
@@ -175,11 +193,15 @@ enum Command {
         /// Replace each original by its optimized program, keeping `<file>.bak`.
         #[arg(long)]
         in_place: bool,
+        /// Exit 0 even when the optimized plan has points the robot cannot follow.
+        #[arg(long)]
+        allow_unreachable: bool,
     },
 }
 
 /// The arguments of `robomach rewrite`.
 #[derive(clap::Args, Debug)]
+#[command(allow_negative_numbers = true)]
 struct RewriteArgs {
     /// The program (called jobs, the KRL .dat and subprograms are read beside it).
     program: PathBuf,
@@ -192,7 +214,8 @@ struct RewriteArgs {
     /// Set the feed of the selected cutting motions [mm/min].
     #[arg(long)]
     feed_mm_min: Option<f64>,
-    /// Only these motions (1-based, execution order), e.g. 5-40.
+    /// Only these motions, counted from 1 in execution order as in the points CSV's `motion`
+    /// column, e.g. 5-40.
     #[arg(long)]
     motions: Option<String>,
     /// Only motions whose statement is on these lines of the main file, e.g. 120-300.
@@ -220,9 +243,13 @@ struct RewriteArgs {
     /// original's).
     #[arg(short = 'o', long)]
     out: Option<PathBuf>,
-    /// Overwrite the original files, writing a backup (.bak) of each first.
+    /// Overwrite the original files, writing a backup (.bak) of each first; each keeps its mode
+    /// and owner.
     #[arg(long)]
     in_place: bool,
+    /// With --in-place: also replace read-only files (refused otherwise).
+    #[arg(long)]
+    force: bool,
 }
 
 impl RewriteArgs {
@@ -237,7 +264,7 @@ impl RewriteArgs {
                 feed_mm_min: self.feed_mm_min,
                 motions: self.motions.map(|m| NumberRange::parse("--motions", &m)).transpose()?,
                 lines: self.lines.map(|l| NumberRange::parse("--lines", &l)).transpose()?,
-                placement_mm: self.placement_mm.map(|p| cli::parse_list::<3>("--placement-mm", &p)).transpose()?,
+                placement_mm: self.placement_mm.map(|p| cli::parse_list::<3>("--placement-mm", &p, "mm")).transpose()?,
                 rotation_deg: self.rotation_deg,
                 max_lines_per_page: self.max_lines_per_page,
             },
@@ -245,6 +272,7 @@ impl RewriteArgs {
             in_place: self.in_place,
             config_dat: self.config_dat,
             program_name: self.program_name,
+            force: self.force,
         })
     }
 }
@@ -288,36 +316,47 @@ impl DynamicModelArgs {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let result = match args.command {
-        Command::Demo { out } => cli::demo::run(&out, !args.quiet),
-        Command::Simulate { job, out, dynamic } => cli::simulate::run(&job, out.as_deref(), !args.quiet, dynamic.as_deref()),
-        Command::Stiffness { job, q_deg, force_n } => cli::stiffness::run(job.as_deref(), &q_deg, &force_n),
-        Command::Optimize { job, out } => cli::optimize::run(&job, out.as_deref(), !args.quiet),
-        Command::Rewrite(args) => args.request().and_then(|r| cli::rewrite::run(&r, &cli::load_job)),
+    let result: Result<cli::Finished, String> = match args.command {
+        Command::Demo { out } => cli::demo::run(&out, !args.quiet).map(Into::into),
+        Command::Simulate { job, out, dynamic, allow_unreachable } => {
+            cli::simulate::run(&job, out.as_deref(), !args.quiet, dynamic.as_deref(), allow_unreachable)
+        }
+        Command::Stiffness { job, q_deg, force_n } => cli::stiffness::run(job.as_deref(), &q_deg, &force_n).map(Into::into),
+        Command::Optimize { job, out, max_cycle_time_ratio, allow_unreachable } => {
+            cli::optimize::run(&job, out.as_deref(), max_cycle_time_ratio, !args.quiet, allow_unreachable)
+        }
+        Command::Rewrite(args) => args.request().and_then(|r| cli::rewrite::run(&r, &cli::load_job)).map(Into::into),
         Command::StiffnessMap { job, box_mm, spacing_mm, best_spin, out } => {
-            cli::stiffness_map::run(job.as_deref(), &box_mm, spacing_mm, best_spin, &out, !args.quiet)
+            cli::stiffness_map::run(job.as_deref(), &box_mm, spacing_mm, best_spin, &out, !args.quiet).map(Into::into)
         }
         Command::ReduceLink { mesh, interfaces, positions, units, material, modes, f_max_hz, out } => cli::reduce_link::run(
             &mesh,
             &cli::reduce_link::ReduceLinkOptions { interfaces, positions, units, material, modes, f_max_hz },
             out.as_deref(),
-        ),
-        Command::Modes { model, count, out } => cli::modes::run(&model.options(), count, &out),
+        )
+        .map(Into::into),
+        Command::Modes { model, count, out } => cli::modes::run(&model.options(), count, &out).map(Into::into),
         Command::Frf { model, f_min_hz, f_max_hz, points, log, out } => {
             cli::frf::run(&model.options(), &robomach_postproc::pipeline::modal::Sweep { f_min_hz, f_max_hz, points, log }, &out)
+                .map(Into::into)
         }
-        Command::ExportExcel { program, job, out, operation, config_dat } => {
-            cli::export_excel::run(&program, &job, out.as_deref(), operation, config_dat.as_deref())
+        Command::ExportExcel { program, job, out, operation, config_dat, allow_unreachable } => {
+            cli::export_excel::run(&program, &job, out.as_deref(), operation, config_dat.as_deref(), allow_unreachable)
         }
-        Command::Materials => cli::materials::run(),
-        Command::Cam { files, settings, in_place } => {
-            cli::cam::run(&cli::cam::CamRequest { files, settings, in_place, progress: !args.quiet })
+        Command::Materials => cli::materials::run().map(Into::into),
+        Command::Cam { files, settings, in_place, allow_unreachable } => {
+            cli::cam::run(&cli::cam::CamRequest { files, settings, in_place, progress: !args.quiet, allow_unreachable })
         }
     };
     match result {
-        Ok(text) => {
+        Ok(cli::Finished { text, failure: None }) => {
             print!("{text}");
             ExitCode::SUCCESS
+        }
+        Ok(cli::Finished { text, failure: Some(e) }) => {
+            print!("{text}");
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
         }
         Err(e) => {
             // Reader diagnostics carry their own "error:" label (file:line:col: error: ...).

@@ -98,6 +98,9 @@ pub struct JobFile {
     /// The dynamic model (`simulate --dynamic`, `modes`, `frf`; see `dynamic_model`).
     #[serde(default)]
     pub dynamics: crate::inputs::dynamics::DynamicsSpec,
+    /// The spindle's limits.
+    #[serde(default)]
+    pub spindle: SpindleSpec,
 }
 
 /// `[program]`: controller settings of robot programs (explicit, never guessed).
@@ -125,9 +128,10 @@ pub struct ProgramSpec {
 pub struct OptimizeSpec {
     /// "max" or "mean" of the predicted deviation (default "max").
     pub objective: Option<String>,
-    /// Placement search range on the table, x [mm] (default [-300, 300]).
+    /// Placement search range on the table, x [mm] (default: derived from the plate and the
+    /// robot's reach).
     pub x_range_mm: Option<[f64; 2]>,
-    /// y [mm] (default [-300, 300]).
+    /// y [mm] (default: as x).
     pub y_range_mm: Option<[f64; 2]>,
     /// Part rotation range [deg] (default [-180, 180]).
     pub rotation_range_deg: Option<[f64; 2]>,
@@ -152,7 +156,14 @@ pub struct OptimizeSpec {
     pub joint_speed_fraction: Option<f64>,
     /// Compute a deflection-compensated toolpath (default true).
     pub compensate: Option<bool>,
+    /// Largest accepted ratio of the scheduled to the programmed feed-move time (default
+    /// [`DEFAULT_MAX_CYCLE_TIME_RATIO`]; `optimize --max-cycle-time-ratio` overrides it).
+    pub max_cycle_time_ratio: Option<f64>,
 }
+
+/// Default `[optimize] max_cycle_time_ratio`: the feed schedule may make the feed moves at most
+/// 1.5 times longer than programmed.
+pub const DEFAULT_MAX_CYCLE_TIME_RATIO: f64 = 1.5;
 
 /// Default number of Eq. 17 passes of the published schedule (`[optimize] published_passes`).
 pub const PUBLISHED_PASSES: usize = 8;
@@ -162,8 +173,12 @@ pub const PUBLISHED_PASSES: usize = 8;
 pub struct OptimizeSettings {
     /// Minimize the max (true) or the mean deviation.
     pub objective_max: bool,
-    /// Search bounds (table frame, rad).
+    /// Search bounds (table frame, rad). x and y are the job's `x_range_mm` / `y_range_mm`
+    /// when given (`xy_given`), else derived from the plate and the reach by `optimize`
+    /// ([`robomach::placement::derived_bounds`]; the values here are then unused zeros).
     pub bounds: robomach::placement::PlacementBounds,
+    /// Whether the job gave `x_range_mm` and `y_range_mm` (each).
+    pub xy_given: [bool; 2],
     /// Coarse steps.
     pub coarse: [usize; 4],
     /// Upper tolerance [m].
@@ -224,6 +239,22 @@ pub struct RobotSpec {
     pub stiffness: Option<[f64; NJ]>,
     /// Joint damping override [N m s/rad].
     pub damping: Option<[f64; NJ]>,
+    /// Largest TCP path speed the controller runs [mm/s] (default [`DEFAULT_MAX_TCP_SPEED_MM_S`]).
+    pub max_tcp_speed_mm_s: Option<f64>,
+}
+
+/// Default `[robot] max_tcp_speed_mm_s`: a usual Cartesian speed limit of industrial robot
+/// controllers for the GP225 class (an estimate: the GP225's is not published).
+pub const DEFAULT_MAX_TCP_SPEED_MM_S: f64 = 1500.0;
+
+/// `[spindle]`: the spindle's limits (both optional: no limit by default).
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SpindleSpec {
+    /// Rated power [kW]: the feed schedule keeps the mean cutting power below it.
+    pub max_power_kw: Option<f64>,
+    /// Speed range [rev/min]: every operation's `spindle_rpm` must lie inside it.
+    pub rpm_range: Option<[f64; 2]>,
 }
 
 /// `[tool]`.
@@ -246,6 +277,24 @@ pub struct ToolSpec {
     pub tcp_mm: Option<[f64; 3]>,
     /// TCP rotation in the flange frame, roll-pitch-yaw [deg].
     pub tcp_rpy_deg: Option<[f64; 3]>,
+    /// Smallest chip thickness the edge cuts rather than rubs [mm] (default per preset,
+    /// [`default_min_chip_thickness_mm`]): the feed schedule keeps the largest chip thickness
+    /// of the engagement at or above it.
+    pub min_chip_thickness_mm: Option<f64>,
+    /// Spindle/holder/tool modes at the tool tip (`[[tool.modes]]`, [`crate::inputs::tool_modes`]);
+    /// default: the preset's estimate.
+    pub modes: Option<Vec<crate::inputs::tool_modes::ToolModeSpec>>,
+}
+
+/// Default `[tool] min_chip_thickness_mm` of a preset: about half the cutting-edge radius (the
+/// minimum-chip-thickness ratio h_min / r_e of about 0.3-0.5 reported for aluminium), with edge
+/// radii estimated at 20 um for the honed R390 inserts and 10 um for a ground solid-carbide end
+/// mill. Estimates: set the tool maker's value where known.
+pub fn default_min_chip_thickness_mm(preset: &str) -> f64 {
+    match preset {
+        "end-mill-10" => 0.005,
+        _ => 0.010,
+    }
 }
 
 /// `[table]`.
@@ -427,6 +476,8 @@ pub struct Job {
     pub table_diameter: Option<f64>,
     /// The dynamic model (`[dynamics]`).
     pub dynamics: crate::inputs::dynamics::DynamicsSettings,
+    /// The spindle/holder/tool modes at the tool tip (`[[tool.modes]]` or the preset's estimate).
+    pub tool_modes: crate::inputs::tool_modes::ToolModes,
 }
 
 fn rpy(r: [f64; 3]) -> UnitQuaternion<f64> {
@@ -551,7 +602,20 @@ impl Job {
         }
         let dynamics = crate::inputs::dynamics::dynamics_settings_in(&raw.dynamics, text, base_dir)
             .map_err(|(message, position)| JobError { file: file.to_path_buf(), position, message })?;
-        Job::from_file(raw, file, base_dir, urdf, dynamics).map_err(err)
+        let user_tool_modes = raw.tool.modes.as_deref().map(crate::inputs::tool_modes::tool_modes).transpose().map_err(
+            |(msg, span)| match span {
+                Some(r) => {
+                    let (line, col, line_text) = locate(text, r.start);
+                    JobError {
+                        file: file.to_path_buf(),
+                        position: Some((line, col)),
+                        message: format!("{msg}\n    | {line_text}"),
+                    }
+                }
+                None => err(msg),
+            },
+        )?;
+        Job::from_file(raw, file, base_dir, urdf, dynamics, user_tool_modes).map_err(err)
     }
 
     fn from_file(
@@ -560,6 +624,7 @@ impl Job {
         base_dir: &Path,
         urdf: UrdfLoader<'_>,
         dynamics: crate::inputs::dynamics::DynamicsSettings,
+        user_tool_modes: Option<crate::inputs::tool_modes::ToolModes>,
     ) -> Result<Job, String> {
         let positive = |key: &str, v: f64, unit: &str| -> Result<f64, String> {
             if v.is_finite() && v > 0.0 { Ok(v) } else { Err(format!("{key}: expected a positive number of {unit}, got {v}")) }
@@ -626,6 +691,15 @@ impl Job {
             tool.pitch = p.iter().map(|v| v.to_radians()).collect();
         }
         tool.validate().map_err(|e| format!("tool: {e}"))?;
+        let tool_modes = match user_tool_modes {
+            Some(m) => m,
+            None => {
+                let preset = t.preset.as_deref().unwrap_or("r390-016");
+                crate::inputs::tool_modes::preset_tool_modes(preset)
+                    .ok_or_else(|| format!("tool.modes: no estimated modes for the tool \"{preset}\""))?
+            }
+        };
+        notes.extend(tool_modes.estimate.clone());
         let tcp = match (t.tcp_mm, t.length_mm) {
             (Some(p), _) => {
                 let p = finite3("tool.tcp_mm", p)?;
@@ -788,7 +862,30 @@ impl Job {
                 slices,
             });
         }
-        let optimize = optimize_settings(&raw.optimize, tolerance)?;
+        let mut optimize = optimize_settings(&raw.optimize, tolerance)?;
+        let chip = match t.min_chip_thickness_mm {
+            Some(v) => positive("tool.min_chip_thickness_mm", v, "mm")?,
+            None => default_min_chip_thickness_mm(t.preset.as_deref().unwrap_or("r390-016")),
+        };
+        optimize.limits.min_chip_thickness = chip * 1e-3;
+        let tcp_speed = raw.robot.max_tcp_speed_mm_s.unwrap_or(DEFAULT_MAX_TCP_SPEED_MM_S);
+        optimize.limits.max_tcp_speed = positive("robot.max_tcp_speed_mm_s", tcp_speed, "mm/s")? * 1e-3;
+        if let Some(p) = raw.spindle.max_power_kw {
+            optimize.limits.max_spindle_power = positive("spindle.max_power_kw", p, "kW")? * 1e3;
+        }
+        if let Some([lo, hi]) = raw.spindle.rpm_range {
+            if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
+                return Err(format!("spindle.rpm_range: expected [min, max] rev/min with 0 <= min <= max, got [{lo}, {hi}]"));
+            }
+            for (i, o) in operations.iter().enumerate() {
+                if !(lo..=hi).contains(&o.spindle_rpm) {
+                    return Err(format!(
+                        "operation[{i}].spindle_rpm: {} rev/min is outside the spindle's range spindle.rpm_range = [{lo}, {hi}]",
+                        o.spindle_rpm
+                    ));
+                }
+            }
+        }
         let nc_options = nc_options(&raw.program, chord_tolerance, base_dir)?;
         let output_dir = base_dir.join(raw.output.directory.clone().unwrap_or_else(|| PathBuf::from("robomach-out")));
         Ok(Job {
@@ -817,6 +914,7 @@ impl Job {
             nc_options,
             table_diameter,
             dynamics,
+            tool_modes,
         })
     }
 }
@@ -892,14 +990,19 @@ fn optimize_settings(o: &OptimizeSpec, tolerance: f64) -> Result<OptimizeSetting
     if !(frac > 0.0 && frac <= 1.0) {
         return Err(format!("optimize.joint_speed_fraction: expected 0 < f <= 1, got {frac}"));
     }
+    let cycle = o.max_cycle_time_ratio.unwrap_or(DEFAULT_MAX_CYCLE_TIME_RATIO);
+    if cycle.is_nan() || cycle < 1.0 {
+        return Err(format!("optimize.max_cycle_time_ratio: expected a ratio >= 1 (1 = no longer than programmed), got {cycle}"));
+    }
     Ok(OptimizeSettings {
         objective_max,
         bounds: robomach::placement::PlacementBounds {
-            x: range("x_range_mm", o.x_range_mm, [-300.0, 300.0], 1e-3)?,
-            y: range("y_range_mm", o.y_range_mm, [-300.0, 300.0], 1e-3)?,
+            x: range("x_range_mm", o.x_range_mm, [0.0, 0.0], 1e-3)?,
+            y: range("y_range_mm", o.y_range_mm, [0.0, 0.0], 1e-3)?,
             rotation: range("rotation_range_deg", o.rotation_range_deg, [-180.0, 180.0], deg)?,
             spin: range("tool_spin_range_deg", o.tool_spin_range_deg, [-30.0, 30.0], deg)?,
         },
+        xy_given: [o.x_range_mm.is_some(), o.y_range_mm.is_some()],
         coarse: o.coarse_steps.unwrap_or([5, 5, 8, 3]),
         upper,
         lower,
@@ -909,7 +1012,16 @@ fn optimize_settings(o: &OptimizeSpec, tolerance: f64) -> Result<OptimizeSetting
             Some(n) => return Err(format!("optimize.published_passes: expected 1 to 100 passes, got {n}")),
             None => PUBLISHED_PASSES,
         },
-        limits: robomach::feed_schedule::FeedLimits { feed_per_tooth: fz, tcp_acceleration: accel, joint_speed_fraction: frac },
+        // The tool's, robot's and spindle's limits are set by `Job::load` from their tables.
+        limits: robomach::feed_schedule::FeedLimits {
+            feed_per_tooth: fz,
+            min_chip_thickness: 0.0,
+            max_tcp_speed: f64::INFINITY,
+            max_spindle_power: f64::INFINITY,
+            max_cycle_time_ratio: cycle,
+            tcp_acceleration: accel,
+            joint_speed_fraction: frac,
+        },
         compensate: o.compensate.unwrap_or(true),
     })
 }
@@ -977,6 +1089,29 @@ mod tests {
     }
 
     #[test]
+    fn feed_schedule_limits_come_from_tool_robot_spindle_and_optimize() {
+        let l = load(MIN).unwrap().optimize.limits;
+        assert!((l.min_chip_thickness - 0.010e-3).abs() < 1e-18, "the R390 preset's floor");
+        assert!((l.max_tcp_speed - 1.5).abs() < 1e-15 && l.max_spindle_power.is_infinite());
+        assert_eq!(l.max_cycle_time_ratio, DEFAULT_MAX_CYCLE_TIME_RATIO);
+        let end_mill = load(&format!("[tool]\npreset = \"end-mill-10\"\n{MIN}")).unwrap().optimize.limits;
+        assert!((end_mill.min_chip_thickness - 0.005e-3).abs() < 1e-18);
+        let job = load(&format!(
+            "[tool]\nmin_chip_thickness_mm = 0.02\n[robot]\nmax_tcp_speed_mm_s = 500\n[spindle]\nmax_power_kw = 7.5\nrpm_range = [1000, 24000]\n[optimize]\nmax_cycle_time_ratio = 1.2\n{MIN}"
+        ))
+        .unwrap();
+        let l = job.optimize.limits;
+        assert!((l.min_chip_thickness - 0.02e-3).abs() < 1e-18 && (l.max_tcp_speed - 0.5).abs() < 1e-15);
+        assert!((l.max_spindle_power - 7500.0).abs() < 1e-9 && l.max_cycle_time_ratio == 1.2);
+        let e = load(&format!("[spindle]\nrpm_range = [12000, 24000]\n{MIN}")).unwrap_err().to_string();
+        assert!(e.contains("operation[0].spindle_rpm") && e.contains("spindle.rpm_range"), "{e}");
+        let e = load(&format!("[optimize]\nmax_cycle_time_ratio = 0.9\n{MIN}")).unwrap_err().to_string();
+        assert!(e.contains("optimize.max_cycle_time_ratio") && e.contains(">= 1"), "{e}");
+        let e = load(&format!("[tool]\nmin_chip_thickness_mm = -1\n{MIN}")).unwrap_err().to_string();
+        assert!(e.contains("tool.min_chip_thickness_mm"), "{e}");
+    }
+
+    #[test]
     fn table_diameter_is_optional_and_in_mm() {
         assert_eq!(load(MIN).unwrap().table_diameter, None);
         let job = load(&format!("[table]\ndiameter_mm = 800\n{MIN}")).unwrap();
@@ -1003,6 +1138,26 @@ mod tests {
         assert!(e.starts_with("job.toml:2:8:") && e.contains("expected a sequence"), "{e}");
         let e = load(&format!("[dynamics]\nsteps_per_tooth = \"many\"\n{MIN}")).unwrap_err().to_string();
         assert!(e.starts_with("job.toml:2:19:"), "{e}");
+    }
+
+    #[test]
+    fn tool_modes_are_read_or_estimated_and_bad_ones_located() {
+        let job = load(MIN).unwrap();
+        assert_eq!(job.tool_modes, crate::inputs::tool_modes::preset_tool_modes("r390-016").unwrap());
+        assert!(job.notes.iter().any(|n| n.starts_with("Tool modes: estimated")), "{:?}", job.notes);
+        let modes = "[[tool.modes]]\nfrequency_hz = 1500\ndamping_ratio = 0.02\nstiffness_n_per_um = [10, 12]\n";
+        let job = load(&format!("{modes}{MIN}")).unwrap();
+        assert_eq!(job.tool_modes.estimate, None);
+        assert_eq!(job.tool_modes.modes[0].stiffness, [Some(10e6), Some(12e6), None]);
+        assert!(!job.notes.iter().any(|n| n.starts_with("Tool modes")));
+        let e = load(&format!("{}{MIN}", modes.replace("0.02", "0"))).unwrap_err().to_string();
+        assert!(e.starts_with("job.toml:3:17: tool.modes[0].damping_ratio: expected 0 < zeta < 1, got 0"), "{e}");
+        let e = load(&format!("{}{MIN}", modes.replace("frequency_hz = 1500\n", ""))).unwrap_err().to_string();
+        assert!(e.starts_with("job.toml:1:") && e.contains("frequency_hz"), "{e}");
+        let e = load(&format!("{}{MIN}", modes.replace("[10, 12]", "[10, 12, 1, 1]"))).unwrap_err().to_string();
+        assert!(e.starts_with("job.toml:4:22: tool.modes[0].stiffness_n_per_um: expected [x, y] or [x, y, z]"), "{e}");
+        let e = load(&format!("{}{MIN}", modes.replace("stiffness_n_per_um", "stiffness_n_um"))).unwrap_err().to_string();
+        assert!(e.starts_with("job.toml:4:1:") && e.contains("stiffness_n_um"), "{e}");
     }
 
     #[test]

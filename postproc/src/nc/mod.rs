@@ -21,6 +21,7 @@ pub mod program_label;
 pub mod rapid;
 pub mod registry;
 pub mod text_edit;
+pub mod text_encoding;
 
 use crate::diagnostics::{Diagnostic, Diagnostics};
 use nalgebra::{Isometry3, Unit, Vector3};
@@ -197,6 +198,10 @@ pub struct NcProgram {
     pub frames: Vec<FrameDefinition>,
     /// Warnings (things ignored or assumed).
     pub warnings: Vec<Diagnostic>,
+    /// How the files' bytes map to their text (set by the reader of the bytes,
+    /// [`registry::read_program`]; UTF-8 for text given as strings). Writers of the files
+    /// encode them back the same way.
+    pub encoding: text_encoding::TextEncoding,
 }
 
 /// Controller settings that the program text does not say (documented defaults, never guesses).
@@ -321,6 +326,16 @@ pub fn check_corrected_segments(segments: &[CorrectedSegment]) -> Result<(), Str
         }
     }
     Ok(())
+}
+
+/// Relative difference below which a new TCP feed is the programmed one (the last digits of a
+/// feed read from text and converted to m/s).
+pub const SAME_FEED: f64 = 1e-9;
+
+/// Whether `v` [m/s] is the TCP feed `motion` is programmed with: a [`FeedEdit::Set`] to it
+/// changes nothing (and is no edit: no byte of the program changes).
+pub fn is_programmed_feed(motion: &Motion, v: f64) -> bool {
+    matches!(motion.feed, Feed::Tcp(f) if (v - f).abs() <= SAME_FEED * f.abs())
 }
 
 /// One segment of a split motion.

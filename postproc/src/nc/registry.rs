@@ -8,7 +8,9 @@
 //! `NAME.dat`, the modules it calls (`NAME_1( )` -> `NAME_1.src`) and `$config.dat`. So the pages
 //! that `--max-lines-per-page` writes are read back with their main program.
 
+use super::text_encoding::TextEncoding;
 use super::{NcDialect, NcOptions, NcProgram, SourceFile};
+use crate::diagnostics::{Diagnostic, Diagnostics};
 use std::path::{Path, PathBuf};
 
 /// Most files one program may pull in through calls.
@@ -212,9 +214,12 @@ impl Folder {
     }
 }
 
-fn read_text(p: &Path) -> Result<String, ProgramReadError> {
+/// The text of the file at `p` and the encoding it was read in (UTF-8, else Latin-1 byte for
+/// byte: [`TextEncoding`]).
+fn read_text(p: &Path) -> Result<(String, TextEncoding), ProgramReadError> {
     let bytes = std::fs::read(p).map_err(|e| ProgramReadError::Io(p.to_path_buf(), e))?;
-    Ok(String::from_utf8(bytes).unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned()))
+    let encoding = TextEncoding::of([bytes.as_slice()]);
+    Ok((encoding.decode(&bytes), encoding))
 }
 
 /// Read the program at `path` and the files it calls from its folder, and parse it.
@@ -225,6 +230,8 @@ fn read_text(p: &Path) -> Result<String, ProgramReadError> {
 /// the one in the folder), RAPID `name;` of a PROC the files read so far do not declare -> the
 /// module of the folder that declares it. File names match in any case. A callee that is not
 /// found is left to the dialect's reader, which reports the call (file:line:col and the name).
+/// Bytes that are not UTF-8 are kept ([`TextEncoding`]); an empty main file (or one of blanks
+/// only) and a program without any motion are errors.
 pub fn read_program(path: &Path, options: &NcOptions) -> Result<NcProgram, ProgramReadError> {
     let dialect = dialect_for(path).ok_or_else(|| ProgramReadError::UnknownDialect(path.to_path_buf()))?;
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or_default().to_ascii_lowercase();
@@ -238,13 +245,17 @@ pub fn read_program(path: &Path, options: &NcOptions) -> Result<NcProgram, Progr
     let mut declared_procs = std::collections::HashSet::new();
     // RAPID: the folder's other modules and the PROCs each declares (listed when first needed)
     let mut modules: Option<Vec<(PathBuf, Vec<String>)>> = None;
+    let mut encoding = TextEncoding::Utf8;
+    let mut read_as = Vec::new();
     loop {
         while let Some(p) = queue.pop() {
             let key = p.canonicalize().unwrap_or_else(|_| p.clone());
             if !seen.insert(key) || files.len() >= MAX_FILES {
                 continue;
             }
-            let text = read_text(&p)?;
+            let (text, file_encoding) = read_text(&p)?;
+            encoding = encoding.max(file_encoding);
+            read_as.push(file_encoding);
             let file_ext = p.extension().and_then(|e| e.to_str()).unwrap_or_default().to_ascii_lowercase();
             for callee in called_files(if krl { "src" } else { &ext }, &text) {
                 match callee {
@@ -279,7 +290,7 @@ pub fn read_program(path: &Path, options: &NcOptions) -> Result<NcProgram, Progr
             let mut m = Vec::new();
             for f in folder.rapid_modules() {
                 if !seen.contains(&f.canonicalize().unwrap_or_else(|_| f.clone())) {
-                    let procs = read_text(&f).map(|t| rapid_procs(&t)).unwrap_or_default();
+                    let procs = read_text(&f).map(|(t, _)| rapid_procs(&t)).unwrap_or_default();
                     m.push((f, procs));
                 }
             }
@@ -302,13 +313,44 @@ pub fn read_program(path: &Path, options: &NcOptions) -> Result<NcProgram, Progr
         if let Some(c) = config {
             let key = c.canonicalize().unwrap_or_else(|_| c.clone());
             if seen.insert(key) {
-                let text = read_text(&c)?;
+                let (text, file_encoding) = read_text(&c)?;
+                encoding = encoding.max(file_encoding);
+                read_as.push(file_encoding);
                 let name = c.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
                 files.push(SourceFile { name, path: Some(c), text });
             }
         }
     }
-    dialect.parse(files, options).map_err(ProgramReadError::Parse)
+    if let Some(f) = files.first().filter(|f| f.text.trim_start_matches('\u{feff}').trim().is_empty()) {
+        let what = if f.text.is_empty() { "the file is empty (0 bytes)" } else { "the file holds only blanks and line ends" };
+        return Err(ProgramReadError::Parse(Diagnostics(vec![Diagnostic::error(
+            &f.name,
+            1,
+            1,
+            "",
+            format!("{what}: expected a program with at least one motion (a truncated transfer?)"),
+        )])));
+    }
+    if encoding == TextEncoding::Latin1 {
+        // One encoding per program: a UTF-8 file's bytes are its text's bytes, read again
+        // byte for byte (lossless, and written back the same).
+        for (f, _) in files.iter_mut().zip(&read_as).filter(|(f, e)| **e == TextEncoding::Utf8 && !f.text.is_ascii()) {
+            f.text = encoding.decode(f.text.as_bytes());
+        }
+    }
+    let main = files.first().map(|f| f.name.clone()).unwrap_or_default();
+    let mut program = dialect.parse(files, options).map_err(ProgramReadError::Parse)?;
+    program.encoding = encoding;
+    if program.motions.is_empty() {
+        return Err(ProgramReadError::Parse(Diagnostics(vec![Diagnostic::error(
+            &main,
+            0,
+            0,
+            "",
+            "no motion: the program is empty or holds only comments and settings: expected at least one motion statement",
+        )])));
+    }
+    Ok(program)
 }
 
 #[cfg(test)]

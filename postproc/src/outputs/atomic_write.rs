@@ -10,7 +10,7 @@ use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use rust_xlsxwriter::{Workbook, XlsxError};
+use rust_xlsxwriter::{DocProperties, ExcelDateTime, Workbook, XlsxError};
 
 /// Distinguishes temp files of several writes of the same target from one process.
 static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
@@ -114,14 +114,24 @@ fn sync_dir(dir: &Path) {
     }
 }
 
-/// A temp file beside `path` filled by `write`, flushed and fsynced (removed on error).
-fn write_temp(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) -> io::Result<PathBuf> {
+/// A temp file beside `path` filled by `write`, flushed, given the permissions and (Unix) owner
+/// and group of `like` if any, and fsynced; removed on error. An owner that cannot be kept
+/// (changing it needs privileges) is an error.
+fn write_temp(
+    path: &Path,
+    like: Option<&fs::Metadata>,
+    write: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
+) -> io::Result<PathBuf> {
     let (temp, file) = create_temp(path)?;
     let result = (|| {
         let mut w = BufWriter::new(file);
         write(&mut w)?;
         w.flush()?;
         let file = w.into_inner().map_err(|e| e.into_error())?;
+        if let Some(like) = like {
+            keep_owner(&file, &temp, like)?;
+            file.set_permissions(like.permissions())?;
+        }
         file.sync_all()
     })();
     match result {
@@ -137,9 +147,19 @@ fn write_temp(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> io::Resul
 /// then flushed, fsynced and renamed over `path`. On any error (from `write` or the file system)
 /// the temp file is removed and `path` is left as it was.
 pub fn write_atomic(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) -> io::Result<()> {
-    let temp = write_temp(path, write)?;
-    let result = fs::rename(&temp, path);
-    match result {
+    write_atomic_as(path, None, write)
+}
+
+/// [`write_atomic`], the new file taking the permissions of `like` and, on Unix, its owner and
+/// group (set on the temp file before the rename, so `path` never has other ones). An owner that
+/// cannot be kept (changing it needs privileges) is an error and `path` is left as it was.
+fn write_atomic_as(
+    path: &Path,
+    like: Option<&fs::Metadata>,
+    write: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
+) -> io::Result<()> {
+    let temp = write_temp(path, like, write)?;
+    match fs::rename(&temp, path) {
         Ok(()) => {
             sync_dir(parent_dir(path));
             Ok(())
@@ -202,7 +222,7 @@ pub fn write_atomic_set(dir: &Path, files: &[(&str, &[u8])]) -> io::Result<()> {
     };
     for (name, bytes) in files {
         let target = dir.join(name);
-        match write_temp(&target, |w| w.write_all(bytes)) {
+        match write_temp(&target, None, |w| w.write_all(bytes)) {
             Ok(temp) => staged.push((temp, target)),
             Err(e) => {
                 remove_staged(&staged);
@@ -274,8 +294,81 @@ fn create_temp_dir(dir: &Path) -> io::Result<PathBuf> {
     Err(last_err.unwrap_or_else(|| io::Error::other("cannot create a temporary directory")))
 }
 
+/// Writes `bytes` to `path` atomically with the mode and (Unix) owner and group of `like`, the
+/// metadata of the file it replaces (see [`write_atomic`]).
+pub fn write_atomic_bytes_like(path: &Path, bytes: &[u8], like: &fs::Metadata) -> io::Result<()> {
+    write_atomic_as(path, Some(like), |w| w.write_all(bytes))
+}
+
+/// Give `file` (at `temp`) the owner and group of `like` where they differ.
+#[cfg(unix)]
+fn keep_owner(file: &File, temp: &Path, like: &fs::Metadata) -> io::Result<()> {
+    use std::os::unix::fs::MetadataExt;
+    let now = file.metadata()?;
+    if (now.uid(), now.gid()) == (like.uid(), like.gid()) {
+        return Ok(());
+    }
+    std::os::unix::fs::fchown(file, Some(like.uid()), Some(like.gid())).map_err(|e| {
+        io::Error::new(
+            e.kind(),
+            format!(
+                "cannot keep the file's owner {}:{} on {} ({e}): expected to run as that owner or with the rights to change owners",
+                like.uid(),
+                like.gid(),
+                temp.display()
+            ),
+        )
+    })
+}
+
+#[cfg(not(unix))]
+fn keep_owner(_file: &File, _temp: &Path, _like: &fs::Metadata) -> io::Result<()> {
+    Ok(())
+}
+
+/// Remove the temp files that interrupted writes of `path` left beside it (`.{file}.tmp-{pid}-{n}`
+/// of a process that no longer runs: where `/proc` lists the running processes, else temps older
+/// than an hour); returns the ones removed. A write of this process is never touched.
+pub fn remove_stale_temps(path: &Path) -> Vec<PathBuf> {
+    let Some(name) = path.file_name() else { return Vec::new() };
+    let prefix = format!(".{}.tmp-", name.to_string_lossy());
+    let own = std::process::id();
+    let proc_fs = Path::new("/proc/self").exists();
+    let Ok(entries) = fs::read_dir(parent_dir(path)) else { return Vec::new() };
+    let mut removed = Vec::new();
+    for e in entries.flatten() {
+        let file_name = e.file_name();
+        let Some(rest) = file_name.to_str().and_then(|n| n.strip_prefix(&prefix)) else { continue };
+        let Some((pid, n)) = rest.split_once('-') else { continue };
+        let (Ok(pid), true) = (pid.parse::<u32>(), !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit())) else { continue };
+        if pid == own {
+            continue;
+        }
+        let stale = if proc_fs {
+            !Path::new("/proc").join(pid.to_string()).exists()
+        } else {
+            e.metadata().and_then(|m| m.modified()).is_ok_and(|t| t.elapsed().is_ok_and(|a| a.as_secs() > 3600))
+        };
+        if stale && e.file_type().is_ok_and(|t| t.is_file()) && fs::remove_file(e.path()).is_ok() {
+            removed.push(e.path());
+        }
+    }
+    removed
+}
+
+/// Creation (and modification) time written into every workbook's document properties [s since
+/// 1970-01-01 UTC]: `SOURCE_DATE_EPOCH` when set (the reproducible-builds convention), else a
+/// fixed 2000-01-01T00:00:00Z, so that the same inputs give byte-identical workbooks (the zip
+/// entries of rust_xlsxwriter carry a fixed date already).
+pub fn workbook_timestamp() -> i64 {
+    const FIXED: i64 = 946_684_800;
+    std::env::var("SOURCE_DATE_EPOCH").ok().and_then(|s| s.trim().parse::<i64>().ok()).filter(|t| *t >= 0).unwrap_or(FIXED)
+}
+
 /// Serializes `workbook` to memory and writes it to `path` atomically. Errors name the path.
 pub fn save_workbook_atomic(path: &Path, workbook: &mut Workbook) -> Result<(), OutputError> {
+    let created = ExcelDateTime::from_timestamp(workbook_timestamp()).map_err(|e| OutputError::xlsx(path, e))?;
+    workbook.set_properties(&DocProperties::new().set_creation_datetime(&created));
     let bytes = workbook.save_to_buffer().map_err(|e| OutputError::xlsx(path, e))?;
     write_atomic_bytes(path, &bytes).map_err(|e| OutputError::io(path, e))
 }

@@ -13,7 +13,10 @@ use crate::outputs::svg_plot::{
     Anchor, Axes, AxesSpec, LinearScale, Oblique, Style, Svg, TOLERANCE_COLOUR, TextStyle, VIRIDIS, colour_bar, escape_xml,
     nice_step, nice_ticks, tick_label,
 };
+use crate::pipeline::feed_remedies::{Remedy, ScheduleTrial};
+use crate::pipeline::optimize::same_points;
 use crate::pipeline::report_maps::{Footprint, StiffnessMaps, StiffnessSlice};
+use crate::pipeline::verdict::{Verdict, coverage_note};
 use robomach::deviation::{DeviationSummary, PointDeviation, ToleranceMetric};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -70,6 +73,17 @@ pub struct ModalTable {
     pub modes: Vec<ModeRow>,
 }
 
+/// The dynamic run beside the quasi-static one (`simulate --dynamic`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DynamicTable {
+    /// The analysis (`time` or `harmonic`).
+    pub mode: String,
+    /// Quasi-static summary (its period peaks are an upper bound).
+    pub quasi_static: DeviationSummary,
+    /// Dynamic summary.
+    pub dynamic: DeviationSummary,
+}
+
 /// Everything the report shows.
 #[derive(Debug, Clone, Default)]
 pub struct ReportData<'a> {
@@ -91,10 +105,22 @@ pub struct ReportData<'a> {
     pub cell: Option<CellSketch>,
     /// Natural frequencies, where computed.
     pub modal: Option<ModalTable>,
+    /// The dynamic run, where computed.
+    pub dynamic: Option<DynamicTable>,
+    /// Feed schedules tried (optimize): points out of tolerance vs cycle time.
+    pub schedule_trials: Vec<ScheduleTrial>,
+    /// Remedies where feed alone cannot bring points into tolerance (optimize).
+    pub remedies: Vec<Remedy>,
+    /// The compensation in words (optimize, when computed).
+    pub compensation: Option<String>,
+    /// Files written and what each is for (optimize: the files to load).
+    pub files_to_load: Vec<(String, String)>,
     /// Warnings (unreachable points, singularity proximity, reader warnings).
     pub warnings: Vec<String>,
     /// Notes (estimated parameters, demo labels).
     pub notes: Vec<String>,
+    /// The verdict, shown first (`pipeline::verdict`).
+    pub verdict: Option<Verdict>,
 }
 
 /// Series colours of the plans (first = initial).
@@ -264,16 +290,23 @@ fn deviation_top_view(id: &str, data: &ReportData<'_>, plan: &ReportPlan<'_>, ra
     for i in map_subset(pts, &values) {
         let (x, y) = a.px(mm(pts[i].position_part.x), mm(pts[i].position_part.y));
         let v = mm(values[i]);
-        if data.colour == DeviationColour::Magnitude && v > tol {
-            a.svg.circle(x, y, 3.6, &Style::fill(TOLERANCE_COLOUR));
+        a.svg.circle(x, y, 2.6, &Style::fill(&VIRIDIS.at(scale.map(v)).hex()));
+        if out_of_tolerance(data, &pts[i]) {
+            // An outline ring around the point: its colour stays readable.
+            a.svg.circle(x, y, 4.4, &Style::stroke(TOLERANCE_COLOUR, 1.3));
         }
-        a.svg.circle(x, y, 2.4, &Style::fill(&VIRIDIS.at(scale.map(v)).hex()));
     }
     failed_point_markers(&mut a, pts, |p| (mm(p.position_part.x), mm(p.position_part.y)));
     a.end_plot_area();
     let marks = if data.colour == DeviationColour::Magnitude { vec![(tol, "tol")] } else { vec![] };
     a.colour_bar(&VIRIDIS, range, &colour_label(data), &marks);
     a.finish("plot deviation-map", &format!("{}: deviation along the toolpath, top view", plan.name))
+}
+
+/// Whether a point's deviation (the magnitude the tolerance is checked against) is above the
+/// tolerance: the maps ring it, whatever they colour.
+fn out_of_tolerance(data: &ReportData<'_>, p: &PointDeviation) -> bool {
+    p.cutting && p.status.has_deviation() && p.magnitude(data.metric) > data.tolerance
 }
 
 /// Black crosses at points without a deviation (unreachable, out of limits).
@@ -394,10 +427,10 @@ fn deviation_3d_view(id: &str, data: &ReportData<'_>, plan: &ReportPlan<'_>, ran
         let p = pts[i].position_part;
         let (x, y) = to_px([mm(p.x), mm(p.y), mm(p.z)]);
         let v = mm(values[i]);
-        if data.colour == DeviationColour::Magnitude && v > tol {
-            svg.circle(x, y, 3.6, &Style::fill(TOLERANCE_COLOUR));
+        svg.circle(x, y, 2.6, &Style::fill(&VIRIDIS.at(scale.map(v)).hex()));
+        if out_of_tolerance(data, &pts[i]) {
+            svg.circle(x, y, 4.4, &Style::stroke(TOLERANCE_COLOUR, 1.3));
         }
-        svg.circle(x, y, 2.4, &Style::fill(&VIRIDIS.at(scale.map(v)).hex()));
     }
     let marks = if data.colour == DeviationColour::Magnitude { vec![(tol, "tol")] } else { vec![] };
     colour_bar(&mut svg, w - 118.0 + 34.0, 30.0, h - 30.0 - 46.0, &VIRIDIS, range, &colour_label(data), &marks);
@@ -454,6 +487,15 @@ fn along_path_plot(
     if lines.is_empty() {
         return None;
     }
+    let Some(values) = finite_range(lines.iter().flat_map(|l| l.2.iter().copied())) else {
+        // Every value N/A (no pose anywhere): say so instead of drawing empty axes.
+        return Some(format!(
+            "<p class=\"lead no-data\" id=\"{}\">{}: no value to draw (no cutting point has a pose).</p>",
+            escape_xml(id),
+            escape_xml(title)
+        ));
+    };
+    let all_zero = values.0 == 0.0 && values.1 == 0.0;
     let xr = finite_range(lines.iter().flat_map(|l| l.1.iter().copied())).unwrap_or((0.0, 1.0));
     let yr = finite_range(lines.iter().flat_map(|l| l.2.iter().copied()).chain(tolerance)).unwrap_or((0.0, 1.0));
     let spec = AxesSpec {
@@ -476,16 +518,38 @@ fn along_path_plot(
     if let Some(t) = tolerance {
         a.hline(t, &format!("tolerance {t:.3} mm"), &Style::stroke(TOLERANCE_COLOUR, 1.5).dashed("6 4"));
     }
-    let names: Vec<(usize, String)> = lines.iter().map(|l| (l.0, data.plans[l.0].name.clone())).collect();
-    if names.len() > 1 {
-        let entries: Vec<(&str, &str, &str)> =
-            names.iter().map(|(i, n)| (plan_colour(*i), PLAN_DASHES[*i % PLAN_DASHES.len()], n.as_str())).collect();
-        a.legend(&entries);
+    if all_zero {
+        let (cx, cy) = (a.left + a.width / 2.0, a.top + a.height / 2.0);
+        a.svg.text(cx, cy, "all values are 0", &TextStyle::new(12.0, Anchor::Middle));
     }
-    Some(a.finish("plot along-path", title))
+    let mut svg = a.finish("plot along-path", title);
+    if lines.len() > 1 {
+        // The legend below the plot, outside the data.
+        svg.push_str("<figcaption class=\"legend\">");
+        for (i, _, _) in &lines {
+            let dash = if PLAN_DASHES[*i % PLAN_DASHES.len()].is_empty() { "solid" } else { "dashed" };
+            let _ = write!(
+                svg,
+                "<span class=\"key\"><span class=\"line\" style=\"border-top:3px {dash} {}\"></span>{}</span>",
+                plan_colour(*i),
+                escape_xml(&data.plans[*i].name)
+            );
+        }
+        svg.push_str("</figcaption>");
+    }
+    Some(svg)
 }
 
-/// Heatmap of one stiffness component on one slice, with the footprints.
+/// Fill and cross of a map cell whose Eq. 15 value is inflated (deflection component near 0).
+const INFLATED_FILL: &str = "#f4f4f4";
+const INFLATED_MARK: &str = "#b42318";
+
+/// Whether cell `index` of component `comp` (Eq. 15 only) is inflated.
+fn inflated_cell(slice: &StiffnessSlice, comp: usize, index: usize) -> bool {
+    comp < 3 && slice.inflated[comp].get(index).copied().unwrap_or(false)
+}
+
+/// Heatmap of one stiffness component (K_x, K_y, K_z, principal) on one slice, with the footprints.
 fn stiffness_heatmap(id: &str, maps: &StiffnessMaps, slice: &StiffnessSlice, comp: usize, range: (f64, f64)) -> String {
     let (nx, ny) = (maps.x.len(), maps.y.len());
     let dx = if nx > 1 { maps.x[1] - maps.x[0] } else { 0.1 };
@@ -494,9 +558,13 @@ fn stiffness_heatmap(id: &str, maps: &StiffnessMaps, slice: &StiffnessSlice, com
     let x1 = mm(maps.x.last().copied().unwrap_or(0.0) + dx / 2.0);
     let y0 = mm(maps.y.first().copied().unwrap_or(0.0) - dy / 2.0);
     let y1 = mm(maps.y.last().copied().unwrap_or(0.0) + dy / 2.0);
-    let name = ["K_x", "K_y", "K_z"][comp];
+    let name = ["K_x", "K_y", "K_z", "K_min principal"][comp];
     let spec = AxesSpec {
-        title: format!("{name} at z = {:.0} mm", mm(slice.z)),
+        title: format!(
+            "{name} at z = {:.0} mm, tool spin {:.1} deg",
+            mm(slice.z),
+            crate::outputs::tidy(maps.tool_spin.to_degrees(), 1)
+        ),
         x_label: "x table [mm]".into(),
         y_label: "y table [mm]".into(),
         x_range: (x0, x1),
@@ -517,6 +585,13 @@ fn stiffness_heatmap(id: &str, maps: &StiffnessMaps, slice: &StiffnessSlice, com
             let v = slice.k[comp].get(i + nx * j).copied().unwrap_or(f64::NAN) / 1e3;
             let (px0, py1) = a.px(mm(maps.x[i] - dx / 2.0), mm(maps.y[j] - dy / 2.0));
             let (px1, py0) = a.px(mm(maps.x[i] + dx / 2.0), mm(maps.y[j] + dy / 2.0));
+            if inflated_cell(slice, comp, i + nx * j) {
+                // Not a stiffness of the arm (d_i ~ 0): crossed out, never the "stiff" colour.
+                a.svg.rect(px0, py0, px1 - px0 + 0.4, py1 - py0 + 0.4, &Style::fill(INFLATED_FILL));
+                a.svg.line(px0, py0, px1, py1, &Style::stroke(INFLATED_MARK, 1.0));
+                a.svg.line(px0, py1, px1, py0, &Style::stroke(INFLATED_MARK, 1.0));
+                continue;
+            }
             let colour = VIRIDIS.at(if v.is_finite() { scale.map(v) } else { f64::NAN }).hex();
             // A hair wider than the cell so that no background shows between cells.
             a.svg.rect(px0, py0, px1 - px0 + 0.4, py1 - py0 + 0.4, &Style::fill(&colour));
@@ -633,12 +708,63 @@ fn cell_sketch(id: &str, c: &CellSketch) -> String {
 }
 
 fn num(v: f64, decimals: usize) -> String {
-    if v.is_finite() { format!("{v:.decimals$}") } else { "&#8211;".into() }
+    if v.is_finite() { format!("{:.decimals$}", crate::outputs::tidy(v, decimals as i32)) } else { "N/A".into() }
+}
+
+/// Background colours of the verdict banner: in tolerance, out of tolerance, infeasible.
+pub const VERDICT_COLOURS: [&str; 3] = ["#d8f0dd", "#fbe3c8", "#f8d0d0"];
+
+/// The verdict banner on the report's first screen: headline, coverage, stretches by program
+/// line and motion with their causes, actions and the next command.
+fn verdict_banner(v: &Verdict) -> String {
+    let (class, colour) = if !v.feasible {
+        ("verdict infeasible", VERDICT_COLOURS[2])
+    } else if v.in_tolerance {
+        ("verdict ok", VERDICT_COLOURS[0])
+    } else {
+        ("verdict out", VERDICT_COLOURS[1])
+    };
+    let mut h = format!(
+        "<div id=\"verdict\" class=\"{class}\" style=\"background:{colour}\">\n<p class=\"headline\">{}</p>\n",
+        escape_xml(&v.headline)
+    );
+    if let Some(c) = &v.coverage {
+        let _ = writeln!(h, "<p>{}</p>", escape_xml(c));
+    }
+    if !v.stretches.is_empty() {
+        h.push_str("<ul>\n");
+        for s in &v.stretches {
+            let worst = if s.worst.is_finite() { format!(", max {:.3} mm", s.worst * 1e3) } else { String::new() };
+            let _ = writeln!(
+                h,
+                "<li>operation {} ({}), lines {}-{}, motions {}-{}: {} points{worst}; {}</li>",
+                s.operation + 1,
+                escape_xml(&s.operation_name),
+                s.lines.0,
+                s.lines.1,
+                s.motions.0,
+                s.motions.1,
+                s.points,
+                escape_xml(&s.cause.describe())
+            );
+        }
+        if v.more_stretches > 0 {
+            let _ = writeln!(h, "<li>... and {} more stretches</li>", v.more_stretches);
+        }
+        h.push_str("</ul>\n");
+    }
+    for a in &v.actions {
+        let _ = writeln!(h, "<p>Action: {}</p>", escape_xml(a));
+    }
+    let _ = writeln!(h, "<p>Next: <code>{}</code></p>\n</div>", escape_xml(&v.next_command));
+    h
 }
 
 /// Improvement in percent (positive = smaller = better).
 fn improvement(before: f64, after: f64) -> f64 {
-    if !(before.is_finite() && after.is_finite()) || before.abs() < 1e-300 {
+    if before == 0.0 && after == 0.0 {
+        0.0 // no change (a count that stays 0)
+    } else if !(before.is_finite() && after.is_finite()) || before.abs() < 1e-300 {
         f64::NAN
     } else {
         100.0 * (before - after) / before.abs()
@@ -649,17 +775,19 @@ fn improvement(before: f64, after: f64) -> f64 {
 /// process time; improvement columns against the first plan.
 fn comparison_table(data: &ReportData<'_>) -> String {
     type Row = (&'static str, &'static str, usize, fn(&ReportPlan<'_>) -> f64);
-    let rows: [Row; 11] = [
+    let rows: [Row; 13] = [
         ("points above tolerance", "", 0, |p| p.summary.above_tolerance as f64),
+        ("unreachable, out of limits or near a singularity", "", 0, |p| p.summary.infeasible() as f64),
         ("process time", "s", 2, |p| p.process_time.unwrap_or(f64::NAN)),
-        ("max deviation X", "mm", 4, |p| mm(p.summary.base.max_abs.x)),
-        ("max deviation Y", "mm", 4, |p| mm(p.summary.base.max_abs.y)),
-        ("max deviation Z", "mm", 4, |p| mm(p.summary.base.max_abs.z)),
-        ("mean deviation X", "mm", 4, |p| mm(p.summary.base.mean_abs.x)),
-        ("mean deviation Y", "mm", 4, |p| mm(p.summary.base.mean_abs.y)),
-        ("mean deviation Z", "mm", 4, |p| mm(p.summary.base.mean_abs.z)),
-        ("max |d| (period mean)", "mm", 4, |p| mm(p.summary.base.max_norm)),
-        ("mean |d| (period mean)", "mm", 4, |p| mm(p.summary.base.mean_norm)),
+        ("max period peak |d_x|", "mm", 4, |p| mm(p.summary.base.max_abs.x)),
+        ("max period peak |d_y|", "mm", 4, |p| mm(p.summary.base.max_abs.y)),
+        ("max period peak |d_z|", "mm", 4, |p| mm(p.summary.base.max_abs.z)),
+        ("max period peak |d|", "mm", 4, |p| mm(p.summary.base.max_peak_norm)),
+        ("max period mean |d|", "mm", 4, |p| mm(p.summary.base.max_norm)),
+        ("mean period mean |d_x|", "mm", 4, |p| mm(p.summary.base.mean_abs.x)),
+        ("mean period mean |d_y|", "mm", 4, |p| mm(p.summary.base.mean_abs.y)),
+        ("mean period mean |d_z|", "mm", 4, |p| mm(p.summary.base.mean_abs.z)),
+        ("mean period mean |d|", "mm", 4, |p| mm(p.summary.base.mean_norm)),
         ("max |SLE|", "mm", 4, |p| mm(p.summary.sle_max_abs)),
     ];
     let mut t = String::from("<table class=\"data\" id=\"table-deviation\">\n<thead><tr><th>robot base frame</th>");
@@ -675,11 +803,14 @@ fn comparison_table(data: &ReportData<'_>) -> String {
         let label = if unit.is_empty() { name.to_string() } else { format!("{name} [{unit}]") };
         let _ = write!(t, "<tr><th>{}</th>", escape_xml(&label));
         let first = data.plans.first().map(f).unwrap_or(f64::NAN);
+        // Statistics over the evaluated points compare only between plans on the same points.
+        let over_all_points = matches!(name, "unreachable, out of limits or near a singularity" | "process time");
         for (i, p) in data.plans.iter().enumerate() {
             let v = f(p);
             let _ = write!(t, "<td>{}</td>", num(v, dec));
             if i > 0 {
-                let imp = improvement(first, v);
+                let comparable = over_all_points || data.plans.first().is_some_and(|q| same_points(&q.summary, &p.summary));
+                let imp = if comparable { improvement(first, v) } else { f64::NAN };
                 let class = if imp > 0.05 {
                     "better"
                 } else if imp < -0.05 {
@@ -696,6 +827,124 @@ fn comparison_table(data: &ReportData<'_>) -> String {
     t
 }
 
+/// The dynamic run's peaks and means beside the quasi-static ones (one definition per row).
+fn dynamic_table(d: &DynamicTable) -> String {
+    type Row = (&'static str, usize, fn(&DeviationSummary) -> f64);
+    let rows: [Row; 7] = [
+        ("max period peak |d| [mm]", 4, |s| mm(s.base.max_peak_norm)),
+        ("max period peak |d_x| [mm]", 4, |s| mm(s.base.max_abs.x)),
+        ("max period peak |d_y| [mm]", 4, |s| mm(s.base.max_abs.y)),
+        ("max period peak |d_z| [mm]", 4, |s| mm(s.base.max_abs.z)),
+        ("max period mean |d| [mm]", 4, |s| mm(s.base.max_norm)),
+        ("mean period mean |d| [mm]", 4, |s| mm(s.base.mean_norm)),
+        ("points above tolerance", 0, |s| s.above_tolerance as f64),
+    ];
+    let mut t = format!(
+        "<table class=\"data\" id=\"table-dynamic\">\n<thead><tr><th>robot base frame</th><th>quasi-static (peaks: upper bound)</th><th>dynamic ({})</th></tr></thead>\n<tbody>\n",
+        escape_xml(&d.mode)
+    );
+    for (name, dec, f) in rows {
+        let _ =
+            writeln!(t, "<tr><th>{name}</th><td>{}</td><td>{}</td></tr>", num(f(&d.quasi_static), dec), num(f(&d.dynamic), dec));
+    }
+    t.push_str("</tbody></table>\n");
+    t
+}
+
+/// The optimize sections: the schedules tried (table and chart of points out of tolerance vs
+/// cycle time), the remedies where feed alone cannot help, the compensation and the files to
+/// load. Empty for a simulation.
+fn schedule_section(data: &ReportData<'_>) -> String {
+    let mut h = String::new();
+    if !data.schedule_trials.is_empty() {
+        h.push_str("<h2 id=\"trade-off\">Feed schedules tried: points out of tolerance vs cycle time</h2>\n");
+        h.push_str("<table class=\"data\" id=\"table-trade-off\">\n<thead><tr><th>schedule</th><th>cycle-time bound</th><th>points above tolerance</th><th>feed-move time [s]</th></tr></thead>\n<tbody>\n");
+        for t in &data.schedule_trials {
+            let name = if t.chosen { format!("{} (chosen)", t.name) } else { t.name.clone() };
+            let _ = writeln!(
+                h,
+                "<tr><th>{}</th><td>{}</td><td>{}</td><td>{}</td></tr>",
+                escape_xml(&name),
+                escape_xml(&crate::outputs::text::cycle_bound_text(t.max_cycle_time_ratio)),
+                t.above_tolerance,
+                num(t.process_time, 2)
+            );
+        }
+        h.push_str("</tbody></table>\n");
+        let _ =
+            writeln!(h, "<div class=\"grid\">\n<figure>{}</figure>\n</div>", trade_off_plot("trade-off", &data.schedule_trials));
+    }
+    if !data.remedies.is_empty() {
+        h.push_str("<h2 id=\"remedies\">Where feed alone cannot reach the tolerance</h2>\n<p class=\"lead\">Each remedy re-simulated by the model.</p>\n");
+        h.push_str("<table class=\"data\" id=\"table-remedies\">\n<thead><tr><th>remedy</th><th>points above tolerance</th><th>feed-move time [s]</th><th>how</th></tr></thead>\n<tbody>\n");
+        for r in &data.remedies {
+            let _ = writeln!(
+                h,
+                "<tr><th>{}</th><td>{}</td><td>{}</td><td class=\"text\">{}</td></tr>",
+                escape_xml(&r.action),
+                r.above_tolerance,
+                num(r.process_time, 2),
+                escape_xml(&r.detail)
+            );
+        }
+        h.push_str("</tbody></table>\n");
+    }
+    if data.compensation.is_some() || !data.files_to_load.is_empty() {
+        h.push_str("<h2 id=\"files\">Compensation and the files to load</h2>\n");
+        match &data.compensation {
+            Some(c) => {
+                let _ = writeln!(h, "<p class=\"lead\" id=\"compensation\">Deflection compensation: {}.</p>", escape_xml(c));
+            }
+            None => h.push_str("<p class=\"lead\" id=\"compensation\">Deflection compensation: not computed ([optimize] compensate = false).</p>\n"),
+        }
+        if !data.files_to_load.is_empty() {
+            h.push_str(
+                "<table class=\"data\" id=\"table-files\">\n<thead><tr><th>file</th><th>what for</th></tr></thead>\n<tbody>\n",
+            );
+            for (f, what) in &data.files_to_load {
+                let _ = writeln!(h, "<tr><th>{}</th><td class=\"text\">{}</td></tr>", escape_xml(f), escape_xml(what));
+            }
+            h.push_str("</tbody></table>\n");
+        }
+    }
+    h
+}
+
+/// Points out of tolerance against the feed-move time of each schedule tried; the chosen one is
+/// ringed.
+fn trade_off_plot(id: &str, trials: &[ScheduleTrial]) -> String {
+    let xr = finite_range(trials.iter().map(|t| t.process_time)).unwrap_or((0.0, 1.0));
+    let yr = finite_range(trials.iter().map(|t| t.above_tolerance as f64)).unwrap_or((0.0, 1.0));
+    let pad = 0.05 * (xr.1 - xr.0).max(1e-3 * xr.1.abs()).max(1e-9);
+    let spec = AxesSpec {
+        title: "Points above tolerance vs feed-move time".into(),
+        x_label: "feed-move time [s]".into(),
+        y_label: "points above tolerance".into(),
+        x_range: (xr.0 - pad, xr.1 + pad),
+        y_range: (0.0, (yr.1 * 1.1).max(1.0)),
+        equal_aspect: false,
+        colour_bar: false,
+        tight: false,
+    };
+    let mut a = Axes::new(id, WIDE.0, WIDE.1, &spec);
+    a.begin_plot_area();
+    let xs: Vec<f64> = trials.iter().filter(|t| !t.max_cycle_time_ratio.is_nan()).map(|t| t.process_time).collect();
+    let ys: Vec<f64> = trials.iter().filter(|t| !t.max_cycle_time_ratio.is_nan()).map(|t| t.above_tolerance as f64).collect();
+    a.line_series(&xs, &ys, &Style::stroke(plan_colour(2), 1.4));
+    for t in trials {
+        let (x, y) = a.px(t.process_time, t.above_tolerance as f64);
+        let colour = if t.max_cycle_time_ratio.is_nan() { plan_colour(0) } else { plan_colour(2) };
+        a.svg.circle(x, y, 4.0, &Style::fill(colour));
+        if t.chosen {
+            a.svg.circle(x, y, 7.5, &Style::stroke("#000000", 1.5));
+        }
+        let label = crate::outputs::text::cycle_bound_text(t.max_cycle_time_ratio);
+        a.svg.text(x + 8.0, y - 6.0, &label, &TextStyle::new(11.0, Anchor::Start));
+    }
+    a.end_plot_area();
+    a.finish("plot trade-off", "Points above tolerance vs feed-move time of the schedules tried")
+}
+
 /// Point counts by status per plan.
 fn status_table(data: &ReportData<'_>) -> String {
     let mut t = String::from("<table class=\"data\" id=\"table-points\">\n<thead><tr><th>points</th>");
@@ -704,20 +953,29 @@ fn status_table(data: &ReportData<'_>) -> String {
     }
     t.push_str("</tr></thead>\n<tbody>\n");
     type CountRow = (&'static str, fn(&DeviationSummary) -> usize);
-    let rows: [CountRow; 7] = [
+    let rows: [CountRow; 8] = [
         ("toolpath points", |s| s.points),
         ("cutting points", |s| s.cutting_points),
         ("ok", |s| s.ok),
         ("near a singularity", |s| s.near_singularity),
         ("out of joint limits", |s| s.out_of_limits),
         ("unreachable", |s| s.unreachable),
+        ("cutting points left out (no pose)", |s| s.left_out()),
         ("above tolerance", |s| s.above_tolerance),
     ];
     for (name, f) in rows {
         let _ = write!(t, "<tr><th>{name}</th>");
         for p in &data.plans {
             let n = f(&p.summary);
-            let warn = n > 0 && matches!(name, "out of joint limits" | "unreachable" | "above tolerance" | "near a singularity");
+            let warn = n > 0
+                && matches!(
+                    name,
+                    "out of joint limits"
+                        | "unreachable"
+                        | "above tolerance"
+                        | "near a singularity"
+                        | "cutting points left out (no pose)"
+                );
             let _ = write!(t, "<td{}>{n}</td>", if warn { " class=\"worse\"" } else { "" });
         }
         t.push_str("</tr>\n");
@@ -751,15 +1009,17 @@ fn modal_table(m: &ModalTable) -> String {
 
 const CSS: &str = "body{font-family:sans-serif;margin:0;padding:16px 24px;color:#222;background:#fff;max-width:1216px}\
 h1{font-size:22px;margin:4px 0 8px}h2{font-size:17px;margin:26px 0 8px;border-bottom:1px solid #ccc;padding-bottom:3px}\
-p.lead{margin:4px 0 10px;color:#444}.grid{display:grid;grid-template-columns:580px 580px;gap:16px 24px}\
-.grid3{display:grid;grid-template-columns:386px 386px 386px;gap:12px 13px}figure{margin:0}\
-figcaption{font-size:12px;color:#555;margin-top:2px}svg.plot{display:block;border:1px solid #e2e2e2}\
+p.lead{margin:4px 0 10px;color:#444}.grid{display:grid;grid-template-columns:repeat(auto-fit,minmax(min(100%,420px),580px));gap:16px 24px}\
+.grid3{display:grid;grid-template-columns:repeat(3,minmax(0,386px));gap:12px 13px}figure{margin:0;min-width:0}\
+figcaption{font-size:12px;color:#555;margin-top:2px}svg.plot{display:block;border:1px solid #e2e2e2;max-width:100%;height:auto}\
+figcaption.legend .key{display:inline-block;margin-right:14px}figcaption.legend .line{display:inline-block;width:22px;margin:0 5px 3px 0;vertical-align:middle}\
 table.data{border-collapse:collapse;font-size:13px;margin:6px 0 10px}table.data th,table.data td{border:1px solid #ccc;padding:3px 8px}\
 table.data td{text-align:right;font-variant-numeric:tabular-nums}table.data td.text{text-align:left}table.data thead th{background:#f0f0f0}\
 table.data tbody th{text-align:left;font-weight:normal;background:#fafafa}td.better{color:#1a7f37}td.worse{color:#b42318;font-weight:bold}\
 .swatch{display:inline-block;width:10px;height:10px;margin-right:5px;border-radius:2px}\
 ul.warnings li{color:#8a4b00;white-space:pre-wrap}ul.notes li{color:#555}table.info th{text-align:left;padding-right:12px;font-weight:normal;color:#555}\
-table.info{font-size:13px}";
+table.info{font-size:13px}div.verdict{border-radius:6px;padding:8px 14px;margin:10px 0 6px;font-size:14px}\
+div.verdict p{margin:4px 0}div.verdict p.headline{font-weight:bold;font-size:16px}div.verdict ul{margin:4px 0 4px 18px;padding:0}";
 
 /// Renders the report as one HTML document.
 pub fn render_html(data: &ReportData<'_>) -> String {
@@ -775,13 +1035,16 @@ pub fn render_html(data: &ReportData<'_>) -> String {
     };
     let _ = writeln!(
         h,
-        "<p class=\"lead\">Tolerance {tol:.3} mm on the {metric}. Red halo: points above the tolerance; crosses: points without a pose (unreachable or out of joint limits).</p>"
+        "<p class=\"lead\">Tolerance {tol:.3} mm on the {metric}. Red ring: points above the tolerance; crosses: points without a pose (unreachable or out of joint limits).</p>"
     );
     h.push_str("<table class=\"info\">\n");
     for (k, v) in &data.run_info {
         let _ = writeln!(h, "<tr><th>{}</th><td>{}</td></tr>", escape_xml(k), escape_xml(v));
     }
     h.push_str("</table>\n");
+    if let Some(v) = &data.verdict {
+        h.push_str(&verdict_banner(v));
+    }
 
     if !data.warnings.is_empty() {
         h.push_str("<h2 id=\"warnings\">Warnings</h2>\n<ul class=\"warnings\">\n");
@@ -794,7 +1057,16 @@ pub fn render_html(data: &ReportData<'_>) -> String {
     h.push_str("<h2 id=\"tables\">Deviation, points and process time</h2>\n");
     h.push_str(&comparison_table(data));
     h.push_str(&status_table(data));
-    h.push_str("<p class=\"lead\">Max X, Y, Z: quasi-static per-tooth-period peaks (an upper bound); mean: tooth-period means; improvement against the first column.</p>\n");
+    for p in &data.plans {
+        if let Some(c) = coverage_note(&p.summary) {
+            let _ = writeln!(h, "<p class=\"lead coverage\">{}: {}.</p>", escape_xml(&p.name), escape_xml(&c));
+        }
+    }
+    h.push_str("<p class=\"lead\">Period peak: the largest deviation over the tooth period (quasi-static: an upper bound), per axis and as a magnitude; period mean: the tooth-period mean (what the arm follows); max: over the cutting points, mean: averaged over them. Improvement against the first column.</p>\n");
+    if let Some(d) = &data.dynamic {
+        h.push_str("<h2 id=\"dynamic\">Dynamic model beside the quasi-static bound</h2>\n");
+        h.push_str(&dynamic_table(d));
+    }
 
     if !data.plans.is_empty() {
         h.push_str("<h2 id=\"deviation-maps\">Deviation along the toolpath</h2>\n<div class=\"grid\">\n");
@@ -813,7 +1085,13 @@ pub fn render_html(data: &ReportData<'_>) -> String {
         ToleranceMetric::PeriodPeak => "|d| period peak [mm]",
     };
     let deviation = move |p: &ReportPlan<'_>| {
-        Some(p.points.iter().map(|d| if d.cutting { mm(d.magnitude(metric)) } else { f64::NAN }).collect())
+        // Gaps, not zeros, where no deviation was computed (no pose).
+        Some(
+            p.points
+                .iter()
+                .map(|d| if d.cutting && d.status.has_deviation() { mm(d.magnitude(metric)) } else { f64::NAN })
+                .collect(),
+        )
     };
     if let Some(s) =
         along_path_plot("path-deviation", "Deviation magnitude along the path", dev_label, data, &deviation, Some(tol))
@@ -843,10 +1121,17 @@ pub fn render_html(data: &ReportData<'_>) -> String {
                 escape_xml(&m.note),
                 outline_legend(&m.footprints)
             );
-            for comp in 0..3 {
-                let range = robust_range(m.slices.iter().flat_map(|s| s.k[comp].iter().map(|v| v / 1e3))).unwrap_or((0.0, 1.0));
+            for comp in 0..4 {
+                if comp == 3 {
+                    h.push_str("</div>\n<h3 id=\"principal-stiffness\">Principal (minimum eigen-) stiffness: the weakest direction</h3>\n<div class=\"grid3\">");
+                }
+                // Inflated cells are left out of the colour range (they are crossed out).
+                let values = m.slices.iter().flat_map(|s| {
+                    s.k[comp].iter().enumerate().filter(move |(n, _)| !inflated_cell(s, comp, *n)).map(|(_, v)| v / 1e3)
+                });
+                let range = robust_range(values).unwrap_or((0.0, 1.0));
                 for (si, s) in m.slices.iter().enumerate() {
-                    let _ = write!(h, "<figure style=\"grid-column:{};grid-row:{}\">", comp + 1, si + 1);
+                    let _ = write!(h, "<figure style=\"grid-column:{};grid-row:{}\">", comp % 3 + 1, si + 1);
                     h.push_str(&stiffness_heatmap(&format!("stiffness-{si}-{comp}"), m, s, comp, range));
                     h.push_str("</figure>\n");
                 }
@@ -854,6 +1139,8 @@ pub fn render_html(data: &ReportData<'_>) -> String {
             h.push_str("</div>\n");
         }
     }
+
+    h.push_str(&schedule_section(data));
 
     if let Some(c) = &data.cell {
         let _ = writeln!(
@@ -940,9 +1227,14 @@ mod tests {
         let maps = StiffnessMaps {
             x: vec![-0.1, 0.0, 0.1],
             y: vec![-0.1, 0.1],
-            slices: vec![StiffnessSlice { z: 0.0, k: [vec![1e6, 2e6, f64::NAN, 1e6, 1e6, 3e6], vec![5e5; 6], vec![8e5; 6]] }],
+            slices: vec![StiffnessSlice {
+                z: 0.0,
+                k: [vec![1e6, 2e6, f64::NAN, 1e6, 1e6, 3e6], vec![5e5; 6], vec![8e5; 6], vec![4e5; 6]],
+                inflated: [vec![false, false, false, false, false, true], vec![false; 6], vec![false; 6]],
+            }],
             footprints: vec![Footprint { plan: "a".into(), outline: vec![[-0.05, -0.03], [0.05, -0.03], [0.05, 0.03]] }],
             note: "note".into(),
+            tool_spin: 0.0,
         };
         let data = ReportData {
             title: "Part <A> & \"B\"".into(),
@@ -998,6 +1290,7 @@ mod tests {
             "stiffness-0-0",
             "stiffness-0-1",
             "stiffness-0-2",
+            "stiffness-0-3",
             "cell-sketch",
         ] {
             assert!(ids.contains(&id), "{id} in {ids:?}");
@@ -1023,13 +1316,64 @@ mod tests {
             })
             .collect();
         assert_eq!(rows[1], vec!["points above tolerance", "42", "21", "50.0"]);
-        assert_eq!(rows[2], vec!["process time [s]", "10.00", "12.50", "-25.0"]);
+        assert_eq!(rows[2], vec!["unreachable, out of limits or near a singularity", "0", "0", "0.0"]);
+        assert_eq!(rows[3], vec!["process time [s]", "10.00", "12.50", "-25.0"]);
         let modes = doc.descendants().find(|n| n.attribute("id") == Some("table-modes")).unwrap();
         assert!(modes.descendants().any(|n| n.text() == Some("12.35")) && modes.descendants().any(|n| n.text() == Some("2.00")));
         // The unreachable point is marked, the tolerance shows on the colour bar and as a line.
         assert!(html.contains("tolerance 0.150 mm") && html.contains(">tol</text>"));
         // The NaN stiffness cell is drawn in the no-data grey.
         assert!(html.contains(&crate::outputs::svg_plot::NO_DATA.hex()));
+        // The inflated K_x cell is crossed out (two lines in the mark colour) in the K_x map only,
+        // and the principal map follows under its own heading.
+        let kx = doc.descendants().find(|n| n.attribute("id") == Some("stiffness-0-0")).unwrap();
+        let marks = |n: roxmltree::Node| {
+            n.descendants().filter(|c| c.has_tag_name("line") && c.attribute("stroke") == Some(INFLATED_MARK)).count()
+        };
+        assert_eq!(marks(kx), 2);
+        let ky = doc.descendants().find(|n| n.attribute("id") == Some("stiffness-0-1")).unwrap();
+        assert_eq!(marks(ky), 0);
+        assert!(html.contains("id=\"principal-stiffness\""));
+    }
+
+    /// Displays that do not mislead: points above the tolerance get a ring (their own colour
+    /// stays inside it), an all-N/A plan gets a sentence instead of empty axes and no NaN
+    /// reaches the page, the legend of the along-path plots sits outside the plot, and the
+    /// plots shrink to a 900 px window.
+    #[test]
+    fn out_of_tolerance_rings_all_na_series_and_legends() {
+        let pts = sample();
+        let summary = DeviationSummary { points: 200, cutting_points: 200, ..Default::default() };
+        let plan = |name: &str, points| ReportPlan {
+            name: name.into(),
+            points,
+            feed: None,
+            summary,
+            process_time: Some(1.0),
+            setup: String::new(),
+        };
+        let data = ReportData { tolerance: 1.5e-4, plans: vec![plan("a", &pts), plan("b", &pts)], ..Default::default() };
+        let html = render_html(&data);
+        let above = pts.iter().filter(|p| p.status.has_deviation() && p.deviation_base.mean.norm() > 1.5e-4).count();
+        assert!(above > 0);
+        let ring = format!("fill=\"none\" stroke=\"{TOLERANCE_COLOUR}\"");
+        // Each plan: a ring per point above the tolerance in the top and the 3-D view.
+        let rings = html.split("<circle").skip(1).filter(|c| c.split("/>").next().is_some_and(|e| e.contains(&ring))).count();
+        assert_eq!(rings, 2 * 2 * above, "rings, not filled halos");
+        assert!(html.contains("<figcaption class=\"legend\">"), "legend outside the plot");
+        assert!(html.contains("minmax(min(100%,420px),580px)") && html.contains("max-width:100%;height:auto"));
+        // Every point without a pose: no line to draw, said in words.
+        let none: Vec<PointDeviation> = sample()
+            .into_iter()
+            .map(|mut p| {
+                p.status = PointStatus::Unreachable;
+                p
+            })
+            .collect();
+        let data = ReportData { tolerance: 1.5e-4, plans: vec![plan("n/a", &none)], ..Default::default() };
+        let html = render_html(&data);
+        assert!(html.contains("id=\"path-deviation\">Deviation magnitude along the path: no value to draw"), "all N/A");
+        assert!(!html.contains("NaN"), "no NaN on the page");
     }
 
     #[test]

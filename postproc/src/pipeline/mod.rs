@@ -9,12 +9,14 @@
 //! [`simulate`] (quasi-static deviation), [`dynamic_model`] and [`dynamic_simulation`] (the
 //! multibody model along the path), [`modal`] (modes and FRF at a pose), [`stiffness`] (one pose,
 //! and maps on a grid), [`report_maps`] (the report's stiffness maps), [`optimize`] (placement,
-//! feed schedules, compensation), [`program_edits`] (the edits that write a plan back into its
-//! program), [`rewrite`] (offline edits of one program) and [`interchange_export`] (the Excel
-//! interchange of a program).
+//! feed schedules, compensation) with [`feed_remedies`] (schedule trade-off, remedies),
+//! [`program_edits`] (the edits that write a plan back into its program), [`rewrite`] (offline
+//! edits of one program), [`interchange_export`] (the Excel interchange of a program) and
+//! [`verdict`] (what the planner should do with a run).
 
 pub mod dynamic_model;
 pub mod dynamic_simulation;
+pub mod feed_remedies;
 pub mod interchange_export;
 pub mod link_reduction;
 pub mod modal;
@@ -26,6 +28,19 @@ pub mod rewrite;
 pub mod simulate;
 pub mod stiffness;
 pub mod toolpath;
+pub mod verdict;
+
+/// `v` rounded to `decimals` decimals, and `-0` as `0`: what every output writes, so that no file
+/// shows `-0.000000` or `1900.0000000000002`. Non-finite values pass through (writers leave them
+/// empty or write N/A).
+pub fn tidy(v: f64, decimals: i32) -> f64 {
+    if !v.is_finite() {
+        return v;
+    }
+    let scale = 10f64.powi(decimals);
+    let r = (v * scale).round() / scale;
+    if r == 0.0 { 0.0 } else { r }
+}
 
 /// Error of a pipeline stage: names the file, operation or stage that failed.
 #[derive(Debug, Clone, PartialEq)]

@@ -6,7 +6,7 @@
 
 use crate::inputs::job::Job;
 use crate::inputs::job_inputs::JobInputs;
-use crate::pipeline::toolpath::{JobToolpath, build_toolpath};
+use crate::pipeline::toolpath::{JobToolpath, build_toolpath, check_joint_targets};
 use crate::pipeline::{Progress, RunError};
 use robomach::deviation::{DeviationSummary, PointDeviation};
 use robomach::quasi_static::{DeviationModel, deviations, deviations_for_joint_series, poses_along_path, summarize};
@@ -47,6 +47,16 @@ pub fn simulate_toolpath(
     let t0 = Instant::now();
     let mut warnings = toolpath.warnings.clone();
     let (points, forces) = (&toolpath.points, &toolpath.operations);
+    if let Some(d) = job.table_diameter {
+        let r = robomach::placement::footprint_radius(points, &cell.placement);
+        if r > d / 2.0 {
+            warnings.push(format!(
+                "the part's footprint reaches {:.1} mm from the table axis: it overhangs the {:.0} mm table plate ([placement], [table] diameter_mm)",
+                r * 1e3,
+                d * 1e3
+            ));
+        }
+    }
     let mut series: Vec<PointDeviation> = Vec::new();
     for (i, table) in &toolpath.joint_series {
         // Joint angles and forces given: one quasi-static point per row.
@@ -57,6 +67,10 @@ pub fn simulate_toolpath(
         series.extend(d);
     }
     let poses = poses_along_path(&model, points, &job.path);
+    if cell == &job.cell {
+        // Joint targets do not move with a re-placed cell: checked in the job's own.
+        check_joint_targets(toolpath, &poses)?;
+    }
     let bar = progress.start("deviation", points.len());
     let mut all = deviations(&model, points, &poses, forces, &|done, total| bar.update(done, total));
     bar.finish();
