@@ -233,7 +233,8 @@ fn an_edit_to_the_same_feed_changes_no_byte_in_every_dialect() {
                 assert!(a.text == b.text, "{prog}: {} changed by edits to the same feeds (x {factor}):\n{}", a.name, b.text);
             }
         }
-        let out = dir.join(prog.replace('/', "-"));
+        // a directory for every program (`-o` takes a path with an extension as a file)
+        let out = dir.join(prog.replace(['/', '.'], "-"));
         let o = robomach(&[
             "rewrite",
             path.to_str().unwrap(),
@@ -277,7 +278,7 @@ fn edited_feeds_are_written_in_the_programs_own_number_style() {
     let mut checked = 0;
     for prog in PROGRAMS {
         let path = samples().join(prog);
-        let out = dir.join(prog.replace('/', "-"));
+        let out = dir.join(prog.replace(['/', '.'], "-"));
         let o = robomach(&[
             "rewrite",
             path.to_str().unwrap(),
@@ -378,10 +379,13 @@ fn fanuc_orientation_only_moves_keep_their_speed_under_feed_edits() {
         assert!(!text(&o).contains("0 m/s"), "{}", text(&o));
         assert!(text(&o).contains("FACE_WORLD.LS:36): no TCP path"), "{}", text(&o));
         let new = std::fs::read_to_string(&out).unwrap();
-        assert!(new.contains("  14:L P[10] 30deg/sec FINE ;"), "{new}");
-        let line = |t: &str, n: &str| t.lines().find(|l| l.trim_start().starts_with(n)).unwrap().to_string();
-        assert_eq!(line(&new, "13:"), if k == 0 { "  13:L P[9] 20mm/sec CNT100 ;" } else { "  13:L P[9] 25mm/sec CNT100 ;" });
-        assert_ne!(line(&new, "10:"), line(&original, "10:"), "the other moves are edited");
+        // the statement without its number (the header comment renumbers the statements)
+        let line = |t: &str, p: &str| {
+            t.lines().find_map(|l| l.split_once(':').filter(|(_, s)| s.starts_with(p)).map(|(_, s)| s.to_string())).unwrap()
+        };
+        assert_eq!(line(&new, "L P[10] "), "L P[10] 30deg/sec FINE ;", "{new}");
+        assert_eq!(line(&new, "L P[9] "), if k == 0 { "L P[9] 20mm/sec CNT100 ;" } else { "L P[9] 25mm/sec CNT100 ;" });
+        assert_ne!(line(&new, "L P[6] "), line(&original, "L P[6] "), "the other moves are edited");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

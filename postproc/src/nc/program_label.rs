@@ -364,8 +364,14 @@ fn fanuc_header(text: &str, lines: &[String]) -> Result<String, String> {
             Some((s, e)) => {
                 header_done = true;
                 n += 1;
-                out.push_str(&l[..s]);
-                out.push_str(&format!("{n:>w$}", w = e - s));
+                // right-aligned in the field of the old number and its indent (`%4d:`), so
+                // that the colons stay in one column past 9, 99, ...
+                if l[..s].bytes().all(|b| b == b' ') {
+                    out.push_str(&format!("{n:>e$}"));
+                } else {
+                    out.push_str(&l[..s]);
+                    out.push_str(&n.to_string());
+                }
                 out.push_str(&l[e..]);
             }
             None => out.push_str(l),
@@ -574,6 +580,16 @@ mod tests {
         assert_eq!(numbers, (1..=numbers.len()).collect::<Vec<_>>());
         assert!(o.text.contains(&format!("LINE_COUNT\t= {};", numbers.len())), "{}", o.text);
         assert!(o.text.contains(":L P[1] 9mm/sec FINE"), "{}", o.text);
+        // past 9 statements the numbers keep the `%4d:` field: the colons stay in one column
+        let body: String = (1..=12).map(|k| format!("{k:4}:L P[{k}] 10mm/sec FINE    ;\n")).collect();
+        let t = format!("/PROG  A\n/ATTR\nLINE_COUNT\t= 12;\n/MN\n{body}/POS\n/END\n");
+        let mut changed = vec![file("A.LS", &t)];
+        changed[0].text = t.replace("P[1] 10mm", "P[1] 9mm");
+        let out = label_program(DialectKind::FanucLs, &[file("A.LS", &t)], changed, &label(None)).unwrap();
+        let columns: std::collections::BTreeSet<usize> =
+            out[0].text.lines().filter_map(|l| fanuc_number(l).map(|(_, e)| e)).collect();
+        assert_eq!(columns.len(), 1, "{}", out[0].text);
+        assert!(out[0].text.lines().filter_map(fanuc_number).count() > 12);
     }
 
     #[test]
