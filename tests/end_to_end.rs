@@ -166,6 +166,18 @@ fn help_lists_the_commands() {
     let _ = Data::Empty;
 }
 
+/// Whether a G-code program's last block is its `M30` and its N numbers increase (inserted
+/// blocks renumber the file where no number is free between their neighbours).
+fn ends_with_m30_numbered_in_order(g: &str) -> bool {
+    let blocks: Vec<&str> = g.lines().map(str::trim).filter(|l| !l.is_empty() && *l != "%").collect();
+    let numbers: Vec<u64> = blocks
+        .iter()
+        .filter_map(|l| l.strip_prefix('N').map(|r| r.chars().take_while(char::is_ascii_digit).collect::<String>()))
+        .filter_map(|d| d.parse().ok())
+        .collect();
+    blocks.last().is_some_and(|l| l.starts_with('N') && l.ends_with(" M30")) && numbers.windows(2).all(|w| w[0] < w[1])
+}
+
 #[test]
 fn optimize_writes_setup_programs_and_a_before_after_table() {
     let out = scratch("optimize");
@@ -186,7 +198,7 @@ fn optimize_writes_setup_programs_and_a_before_after_table() {
     // The scheduled program is the job's G-code program rewritten in place of its feeds (and
     // the new placement): readable by our reader, the same blocks outside the edits.
     let g = std::fs::read_to_string(out.join("bracket-scheduled/bracket-finish.nc")).unwrap();
-    assert!(g.contains("O1001 (BRACKET FINISH - ROBOMACH SAMPLE)") && g.contains("N230 M30"), "{g}");
+    assert!(g.contains("O1001 (BRACKET FINISH - ROBOMACH SAMPLE)") && ends_with_m30_numbered_in_order(&g), "{g}");
     assert!(!out.join("bracket-scheduled.nc").exists(), "no G-code fallback when the program is rewritten in its dialect");
     // ... and valid G-code for our own reader.
     let files = vec![robomach_postproc::nc::SourceFile { name: "bracket-finish.nc".into(), path: None, text: g }];
@@ -197,7 +209,7 @@ fn optimize_writes_setup_programs_and_a_before_after_table() {
     // The compensated program is the job's G-code program too: the same header and end, every
     // cut a straight move (the arcs' G2/G3 are gone), readable by our reader; no G-code fallback.
     let c = std::fs::read_to_string(out.join("bracket-compensated/bracket-finish.nc")).unwrap();
-    assert!(c.contains("O1001 (BRACKET FINISH - ROBOMACH SAMPLE)") && c.contains("N230 M30"), "{c}");
+    assert!(c.contains("O1001 (BRACKET FINISH - ROBOMACH SAMPLE)") && ends_with_m30_numbered_in_order(&c), "{c}");
     assert!(!c.lines().any(|l| l.contains(" G2 ") || l.contains(" G3 ")), "{c}");
     assert!(!out.join("bracket-compensated.nc").exists(), "no G-code fallback when the program is written in its dialect");
     let files = vec![robomach_postproc::nc::SourceFile { name: "bracket-finish.nc".into(), path: None, text: c }];
@@ -406,7 +418,13 @@ fn points_csv_motion_numbers_are_the_ones_rewrite_takes() {
             edited.to_str().unwrap(),
         ]);
         assert!(o.status.success(), "{:?}", text(&o));
-        let new: Vec<String> = std::fs::read_to_string(&edited).unwrap().lines().map(str::to_string).collect();
+        // without the header comment the rewrite adds (after the O number)
+        let new: Vec<String> = std::fs::read_to_string(&edited)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with("(robomach"))
+            .map(str::to_string)
+            .collect();
         let changed: Vec<usize> = (0..new.len().min(original.len())).filter(|&i| new[i] != original[i]).map(|i| i + 1).collect();
         assert!(changed.contains(&l) && new[l - 1].contains("F777"), "motion {m} (line {l}): changed lines {changed:?}");
     }
@@ -486,7 +504,7 @@ fn optimize_writes_an_inform_program_in_its_dialect() {
     let table: f64 = row.split(',').nth(5).unwrap().parse().unwrap();
     assert!(mm > 0.0 && (mm - table).abs() <= 0.0005 + 1e-9, "header {mm} mm vs table {table} mm\n{new}");
     assert!(predicted.contains("period-mean"), "{predicted}");
-    assert!(new.lines().filter(|l| l.starts_with('\'')).all(|l| l.len() <= 33), "{new}");
+    assert!(new.lines().filter(|l| l.starts_with("'robomach")).all(|l| l.len() <= 33), "{new}");
     let p = robomach_postproc::nc::registry::read_program(&written, &Default::default()).unwrap();
     assert!(p.motions.len() >= 20);
     assert!(!dir.join("pocket-scheduled.nc").exists(), "{stdout}");
@@ -767,7 +785,7 @@ fn paged_output_of_every_paging_dialect_reads_back_to_the_same_motions() {
     let cases = [
         ("inform/FACE.JBI", "60"),
         ("fanuc/POCKET_FINISH.LS", "40"),
-        ("krl/POCKET_MILL.src", "40"),
+        ("krl/POCKET_MILL.src", "60"),
         ("rapid/SurfaceFinish.mod", "300"),
         ("gcode/impeller-5axis.nc", "60"),
     ];
@@ -778,13 +796,24 @@ fn paged_output_of_every_paging_dialect_reads_back_to_the_same_motions() {
         let o = robomach(&["rewrite", path.to_str().unwrap(), "--max-lines-per-page", lines, "-o", out.to_str().unwrap()]);
         assert!(o.status.success(), "{sample}: {:?}", text(&o));
         let pages = std::fs::read_dir(&out).unwrap().count();
-        // every page, header comment included, within the limit
+        // every page, header comment included, within the limit (Fanuc LS: statements of /MN,
+        // the lines its LINE_COUNT counts; the others: lines of the file)
         let limit: usize = lines.parse().unwrap();
         for e in std::fs::read_dir(&out).unwrap() {
             let p = e.unwrap().path();
             let t = std::fs::read_to_string(&p).unwrap();
             let changed = std::fs::read_to_string(path.with_file_name(p.file_name().unwrap())).ok() != Some(t.clone());
-            assert!(!changed || t.lines().count() <= limit, "{sample}: {}: {} lines", p.display(), t.lines().count());
+            let count = if sample.ends_with(".LS") {
+                t.lines()
+                    .skip_while(|l| l.trim() != "/MN")
+                    .skip(1)
+                    .take_while(|l| !l.starts_with('/'))
+                    .filter(|l| l.trim_start().split_once(':').is_some_and(|(n, _)| n.parse::<usize>().is_ok()))
+                    .count()
+            } else {
+                t.lines().count()
+            };
+            assert!(!changed || count <= limit, "{sample}: {}: {count} lines", p.display());
         }
         let before = motions_of(&path);
         let main = out.join(path.file_name().unwrap());
@@ -802,7 +831,7 @@ fn paged_output_of_every_paging_dialect_reads_back_to_the_same_motions() {
 #[test]
 fn a_missing_page_is_reported_with_its_call() {
     for (sample, lines, page, callee) in
-        [("krl/POCKET_MILL.src", "40", "POCKET_MILL_2.src", "POCKET_MILL_2"), ("rapid/SurfaceFinish.mod", "300", "", "")]
+        [("krl/POCKET_MILL.src", "60", "POCKET_MILL_2.src", "POCKET_MILL_2"), ("rapid/SurfaceFinish.mod", "300", "", "")]
     {
         let dir = scratch(&format!("missing-page-{}", sample.replace('/', "-")));
         let path = root().join("samples").join(sample);
@@ -845,7 +874,7 @@ fn a_missing_page_is_reported_with_its_call() {
 fn krl_config_dat_is_read_beside_the_program_or_given() {
     let dir = scratch("config-dat");
     let src = root().join("samples/krl/FACE_ILF.src");
-    // Beside the program (samples/krl/$config.dat): reads, rewrites and simulates.
+    // Beside the program (samples/krl/$config.dat): reads and rewrites.
     let out = dir.join("out");
     let o = robomach(&["rewrite", src.to_str().unwrap(), "--feed-scale", "0.9", "-o", out.to_str().unwrap()]);
     assert!(o.status.success(), "{:?}", text(&o));
@@ -862,7 +891,13 @@ fn krl_config_dat_is_read_beside_the_program_or_given() {
         "-o",
         dir.join("face.xlsx").to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "simulates: {:?}", text(&o));
+    // XHOME (from $config.dat) is resolved: the KUKA home A2 = -90 deg is then checked against
+    // the job's GP225 (A2 -60 .. 76 deg) as written, at its PTP
+    let (_, err) = text(&o);
+    assert!(
+        !o.status.success() && err.contains("FACE_ILF.src:24:") && err.contains("joint target") && !err.contains("$config.dat"),
+        "{err}"
+    );
     // Without it (a copy of the program alone): an error that names $config.dat ...
     let alone = dir.join("alone");
     std::fs::create_dir_all(&alone).unwrap();

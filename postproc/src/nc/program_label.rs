@@ -132,6 +132,12 @@ fn is_original(originals: &[SourceFile], f: &SourceFile) -> bool {
     })
 }
 
+/// Whether `f` is a text file for the operator that a writer adds beside the program (INFORM
+/// `UFRAME<n>.txt`, the frame data of a new placement to teach): no program, no header.
+fn is_operator_note(f: &SourceFile) -> bool {
+    Path::new(&f.name).extension().is_some_and(|e| e.eq_ignore_ascii_case("txt"))
+}
+
 /// Label the rewritten files of a program read from `originals` ([`ProgramLabel`], module
 /// documentation). Errors: a name the dialect does not accept, a program without the place
 /// the dialect's header or name goes, a new name taken by another output file.
@@ -147,7 +153,7 @@ pub fn label_program(
     }
     let lines = label.header_lines();
     for f in &mut files {
-        if is_original(originals, f) {
+        if is_original(originals, f) || is_operator_note(f) {
             continue;
         }
         let text = std::mem::take(&mut f.text);
