@@ -122,7 +122,7 @@ fn generate(dialect: &str, dir: &Path, bytes: usize) -> PathBuf {
             // /MN then /POS: each motion about 150 bytes.
             let n = bytes / 190;
             t.push_str("/PROG  THRU\n/ATTR\nOWNER\t\t= MNEDITOR;\nCOMMENT\t\t= \"throughput\";\n");
-            let _ = write!(t, "LINE_COUNT\t= {};\n", n + 2);
+            let _ = writeln!(t, "LINE_COUNT\t= {};", n + 2);
             t.push_str(
                 "PROTECT\t\t= READ_WRITE;\nDEFAULT_GROUP\t= 1,*,*,*,*;\n/MN\n   1:  UFRAME_NUM=1 ;\n   2:  UTOOL_NUM=1 ;\n",
             );

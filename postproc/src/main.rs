@@ -321,7 +321,7 @@ fn main() -> ExitCode {
         Command::Simulate { job, out, dynamic, allow_unreachable } => {
             cli::simulate::run(&job, out.as_deref(), !args.quiet, dynamic.as_deref(), allow_unreachable)
         }
-        Command::Stiffness { job, q_deg, force_n } => cli::stiffness::run(job.as_deref(), &q_deg, &force_n).map(Into::into),
+        Command::Stiffness { job, q_deg, force_n } => cli::stiffness::run(job.as_deref(), &q_deg, &force_n),
         Command::Optimize { job, out, max_cycle_time_ratio, allow_unreachable } => {
             cli::optimize::run(&job, out.as_deref(), max_cycle_time_ratio, !args.quiet, allow_unreachable)
         }

@@ -173,7 +173,7 @@ impl RobotEnvelope {
     }
 
     /// Distance of `p` (robot base [m]) from the circle axis 2 travels about axis 1 [m].
-    fn from_shoulder(&self, p: &Vector3<f64>) -> f64 {
+    fn distance_from_shoulder(&self, p: &Vector3<f64>) -> f64 {
         let d = p - self.axis_point;
         let h = d.dot(&self.axis);
         let rho = (d - self.axis * h).norm();
@@ -217,7 +217,7 @@ impl RobotEnvelope {
     /// the simulation: unreachable points, N/A, a non-zero exit).
     pub fn chord_problem(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> Option<String> {
         let n = ((b - a).norm() / ENVELOPE_STEP).ceil().clamp(1.0, 1e5) as usize;
-        let check_reach = self.from_shoulder(a) <= self.reach;
+        let check_reach = self.distance_from_shoulder(a) <= self.reach;
         (0..=n).find_map(|k| self.problem(&a.lerp(b, k as f64 / n as f64), check_reach))
     }
 }
