@@ -166,6 +166,18 @@ fn help_lists_the_commands() {
     let _ = Data::Empty;
 }
 
+/// Whether a G-code program's last block is its `M30` and its N numbers increase (inserted
+/// blocks renumber the file where no number is free between their neighbours).
+fn ends_with_m30_numbered_in_order(g: &str) -> bool {
+    let blocks: Vec<&str> = g.lines().map(str::trim).filter(|l| !l.is_empty() && *l != "%").collect();
+    let numbers: Vec<u64> = blocks
+        .iter()
+        .filter_map(|l| l.strip_prefix('N').map(|r| r.chars().take_while(char::is_ascii_digit).collect::<String>()))
+        .filter_map(|d| d.parse().ok())
+        .collect();
+    blocks.last().is_some_and(|l| l.starts_with('N') && l.ends_with(" M30")) && numbers.windows(2).all(|w| w[0] < w[1])
+}
+
 #[test]
 fn optimize_writes_setup_programs_and_a_before_after_table() {
     let out = scratch("optimize");
@@ -186,7 +198,7 @@ fn optimize_writes_setup_programs_and_a_before_after_table() {
     // The scheduled program is the job's G-code program rewritten in place of its feeds (and
     // the new placement): readable by our reader, the same blocks outside the edits.
     let g = std::fs::read_to_string(out.join("bracket-scheduled/bracket-finish.nc")).unwrap();
-    assert!(g.contains("O1001 (BRACKET FINISH - ROBOMACH SAMPLE)") && g.contains("N230 M30"), "{g}");
+    assert!(g.contains("O1001 (BRACKET FINISH - ROBOMACH SAMPLE)") && ends_with_m30_numbered_in_order(&g), "{g}");
     assert!(!out.join("bracket-scheduled.nc").exists(), "no G-code fallback when the program is rewritten in its dialect");
     // ... and valid G-code for our own reader.
     let files = vec![robomach_postproc::nc::SourceFile { name: "bracket-finish.nc".into(), path: None, text: g }];
@@ -197,7 +209,7 @@ fn optimize_writes_setup_programs_and_a_before_after_table() {
     // The compensated program is the job's G-code program too: the same header and end, every
     // cut a straight move (the arcs' G2/G3 are gone), readable by our reader; no G-code fallback.
     let c = std::fs::read_to_string(out.join("bracket-compensated/bracket-finish.nc")).unwrap();
-    assert!(c.contains("O1001 (BRACKET FINISH - ROBOMACH SAMPLE)") && c.contains("N230 M30"), "{c}");
+    assert!(c.contains("O1001 (BRACKET FINISH - ROBOMACH SAMPLE)") && ends_with_m30_numbered_in_order(&c), "{c}");
     assert!(!c.lines().any(|l| l.contains(" G2 ") || l.contains(" G3 ")), "{c}");
     assert!(!out.join("bracket-compensated.nc").exists(), "no G-code fallback when the program is written in its dialect");
     let files = vec![robomach_postproc::nc::SourceFile { name: "bracket-finish.nc".into(), path: None, text: c }];
@@ -406,7 +418,13 @@ fn points_csv_motion_numbers_are_the_ones_rewrite_takes() {
             edited.to_str().unwrap(),
         ]);
         assert!(o.status.success(), "{:?}", text(&o));
-        let new: Vec<String> = std::fs::read_to_string(&edited).unwrap().lines().map(str::to_string).collect();
+        // without the header comment the rewrite adds (after the O number)
+        let new: Vec<String> = std::fs::read_to_string(&edited)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with("(robomach"))
+            .map(str::to_string)
+            .collect();
         let changed: Vec<usize> = (0..new.len().min(original.len())).filter(|&i| new[i] != original[i]).map(|i| i + 1).collect();
         assert!(changed.contains(&l) && new[l - 1].contains("F777"), "motion {m} (line {l}): changed lines {changed:?}");
     }
@@ -467,6 +485,26 @@ fn optimize_writes_an_inform_program_in_its_dialect() {
     let old = std::fs::read_to_string(&program).unwrap();
     assert_ne!(new, old, "the feeds changed");
     assert!(new.starts_with("/JOB\r\n//NAME POCKET\r\n"), "the job's own layout and line ends");
+    // The header says what it is, with the deviation the optimization predicts (INFORM `'`
+    // comments of at most 32 characters after NOP).
+    assert!(new.contains(&format!("NOP\r\n'robomach {} rewrite\r\n", env!("CARGO_PKG_VERSION"))), "{new}");
+    let predicted = new
+        .lines()
+        .skip_while(|l| !l.starts_with("'robomach predicted max"))
+        .take(3)
+        .map(|l| l.trim_start_matches("'robomach"))
+        .collect::<String>();
+    let mm: f64 = predicted
+        .split_whitespace()
+        .find_map(|w| w.parse::<f64>().ok())
+        .unwrap_or_else(|| panic!("a predicted max deviation in mm: {predicted:?}\n{new}"));
+    // the before/after table's robomach column, same definition
+    let csv = std::fs::read_to_string(dir.join("pocket-before-after.csv")).unwrap();
+    let row = csv.lines().find(|l| l.starts_with("max |d| (period mean),")).unwrap_or_else(|| panic!("{csv}"));
+    let table: f64 = row.split(',').nth(5).unwrap().parse().unwrap();
+    assert!(mm > 0.0 && (mm - table).abs() <= 0.0005 + 1e-9, "header {mm} mm vs table {table} mm\n{new}");
+    assert!(predicted.contains("period-mean"), "{predicted}");
+    assert!(new.lines().filter(|l| l.starts_with("'robomach")).all(|l| l.len() <= 33), "{new}");
     let p = robomach_postproc::nc::registry::read_program(&written, &Default::default()).unwrap();
     assert!(p.motions.len() >= 20);
     assert!(!dir.join("pocket-scheduled.nc").exists(), "{stdout}");
@@ -718,6 +756,306 @@ fn cam_adapter_writes_results_beside_the_programs_and_keeps_the_originals() {
     assert!(!o.status.success());
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
     assert!(stderr.contains("robomach.toml"), "names the settings file: {stderr}");
+}
+
+/// The motions of a program read from disk, for comparing two readings of the same program.
+fn motions_of(path: &Path) -> Vec<robomach_postproc::nc::Motion> {
+    let options = robomach_postproc::nc::NcOptions::default();
+    robomach_postproc::nc::registry::read_program(path, &options).unwrap_or_else(|e| panic!("{}: {e}", path.display())).motions
+}
+
+/// Same target within the programs' formatting precision (0.001 mm, 0.0001 deg).
+fn same_target(a: &robomach_postproc::nc::Target, b: &robomach_postproc::nc::Target) -> bool {
+    use robomach_postproc::nc::Target;
+    match (a, b) {
+        (Target::Pose { pose: p, .. }, Target::Pose { pose: q, .. }) => {
+            (p.translation.vector - q.translation.vector).norm() < 1e-6 && p.rotation.angle_to(&q.rotation) < 1e-5
+        }
+        (Target::Joints(p), Target::Joints(q)) => p.iter().zip(q.iter()).all(|(x, y)| (x - y).abs() < 1e-5),
+        (Target::ToolAxis { position: p, axis: u }, Target::ToolAxis { position: q, axis: v }) => {
+            (p - q).norm() < 1e-6 && u.angle(v) < 1e-5
+        }
+        _ => false,
+    }
+}
+
+#[test]
+fn paged_output_of_every_paging_dialect_reads_back_to_the_same_motions() {
+    // INFORM, Fanuc LS, KRL, RAPID and G-code page (nc/*/paging.rs); APT CLDATA does not.
+    let cases = [
+        ("inform/FACE.JBI", "60"),
+        ("fanuc/POCKET_FINISH.LS", "40"),
+        ("krl/POCKET_MILL.src", "60"),
+        ("rapid/SurfaceFinish.mod", "300"),
+        ("gcode/impeller-5axis.nc", "60"),
+    ];
+    for (sample, lines) in cases {
+        let dir = scratch(&format!("pages-{}", sample.replace('/', "-")));
+        let path = root().join("samples").join(sample);
+        let out = dir.join("pages");
+        let o = robomach(&["rewrite", path.to_str().unwrap(), "--max-lines-per-page", lines, "-o", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{sample}: {:?}", text(&o));
+        let pages = std::fs::read_dir(&out).unwrap().count();
+        // every page, header comment included, within the limit (Fanuc LS: statements of /MN,
+        // the lines its LINE_COUNT counts; the others: lines of the file)
+        let limit: usize = lines.parse().unwrap();
+        for e in std::fs::read_dir(&out).unwrap() {
+            let p = e.unwrap().path();
+            let t = std::fs::read_to_string(&p).unwrap();
+            let changed = std::fs::read_to_string(path.with_file_name(p.file_name().unwrap())).ok() != Some(t.clone());
+            let count = if sample.ends_with(".LS") {
+                t.lines()
+                    .skip_while(|l| l.trim() != "/MN")
+                    .skip(1)
+                    .take_while(|l| !l.starts_with('/'))
+                    .filter(|l| l.trim_start().split_once(':').is_some_and(|(n, _)| n.parse::<usize>().is_ok()))
+                    .count()
+            } else {
+                t.lines().count()
+            };
+            assert!(!changed || count <= limit, "{sample}: {}: {count} lines", p.display());
+        }
+        let before = motions_of(&path);
+        let main = out.join(path.file_name().unwrap());
+        let after = motions_of(&main);
+        assert!(pages > 2, "{sample}: paged into {pages} files");
+        assert!(!before.is_empty(), "{sample}");
+        assert_eq!(before.len(), after.len(), "{sample}: the pages read back with the main program");
+        for (k, (a, b)) in before.iter().zip(&after).enumerate() {
+            assert!(same_target(&a.target, &b.target), "{sample}: motion {k}: {:?} vs {:?}", a.target, b.target);
+            assert_eq!(a.feed, b.feed, "{sample}: motion {k}");
+        }
+    }
+}
+
+#[test]
+fn a_missing_page_is_reported_with_its_call() {
+    for (sample, lines, page, callee) in
+        [("krl/POCKET_MILL.src", "60", "POCKET_MILL_2.src", "POCKET_MILL_2"), ("rapid/SurfaceFinish.mod", "300", "", "")]
+    {
+        let dir = scratch(&format!("missing-page-{}", sample.replace('/', "-")));
+        let path = root().join("samples").join(sample);
+        let out = dir.join("pages");
+        let o = robomach(&["rewrite", path.to_str().unwrap(), "--max-lines-per-page", lines, "-o", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{sample}: {:?}", text(&o));
+        // RAPID: the second page module (its file name and PROC are the writer's).
+        let (page, callee) = if page.is_empty() {
+            let mut mods: Vec<String> = std::fs::read_dir(&out)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .filter(|n| n != path.file_name().unwrap().to_str().unwrap())
+                .collect();
+            mods.sort();
+            let page = mods[0].clone();
+            let text = std::fs::read_to_string(out.join(&page)).unwrap();
+            let proc_line = text.lines().find(|l| l.trim_start().starts_with("PROC ")).unwrap();
+            let callee = proc_line.trim_start()[5..].split('(').next().unwrap().trim().to_string();
+            (page, callee)
+        } else {
+            (page.to_string(), callee.to_string())
+        };
+        std::fs::remove_file(out.join(&page)).unwrap();
+        let main = out.join(path.file_name().unwrap());
+        let options = robomach_postproc::nc::NcOptions::default();
+        let p = robomach_postproc::nc::registry::read_program(&main, &options).unwrap();
+        let w = p
+            .warnings
+            .iter()
+            .find(|w| w.message.contains(&callee))
+            .unwrap_or_else(|| panic!("{sample}: a warning names {callee}: {:?}", p.warnings));
+        assert!(w.line > 0 && w.column > 0 && w.file.ends_with(main.file_name().unwrap().to_str().unwrap()), "{w}");
+        // and the command that reads it says so
+        let o = robomach(&["rewrite", main.to_str().unwrap(), "--feed-scale", "0.9", "-o", dir.join("again").to_str().unwrap()]);
+        assert!(text(&o).0.contains(&callee) || text(&o).1.contains(&callee), "{sample}: {:?}", text(&o));
+    }
+}
+
+#[test]
+fn krl_config_dat_is_read_beside_the_program_or_given() {
+    let dir = scratch("config-dat");
+    let src = root().join("samples/krl/FACE_ILF.src");
+    // Beside the program (samples/krl/$config.dat): reads and rewrites.
+    let out = dir.join("out");
+    let o = robomach(&["rewrite", src.to_str().unwrap(), "--feed-scale", "0.9", "-o", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let before = motions_of(&src);
+    assert!(before.len() > 3, "FACE_ILF moves: {}", before.len());
+    let after = motions_of(&out.join("FACE_ILF.src"));
+    assert_eq!(before.len(), after.len());
+    let job = root().join("samples/jobs/bracket.toml");
+    let o = robomach(&[
+        "export-excel",
+        src.to_str().unwrap(),
+        "--job",
+        job.to_str().unwrap(),
+        "-o",
+        dir.join("face.xlsx").to_str().unwrap(),
+    ]);
+    // XHOME (from $config.dat) is resolved: the KUKA home A2 = -90 deg is then checked against
+    // the job's GP225 (A2 -60 .. 76 deg) as written, at its PTP
+    let (_, err) = text(&o);
+    assert!(
+        !o.status.success() && err.contains("FACE_ILF.src:24:") && err.contains("joint target") && !err.contains("$config.dat"),
+        "{err}"
+    );
+    // Without it (a copy of the program alone): an error that names $config.dat ...
+    let alone = dir.join("alone");
+    std::fs::create_dir_all(&alone).unwrap();
+    for f in ["FACE_ILF.src", "FACE_ILF.dat"] {
+        std::fs::copy(root().join("samples/krl").join(f), alone.join(f)).unwrap();
+    }
+    let o = robomach(&[
+        "rewrite",
+        alone.join("FACE_ILF.src").to_str().unwrap(),
+        "--feed-scale",
+        "0.9",
+        "-o",
+        dir.join("x").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success() && text(&o).1.contains("$config.dat"), "{:?}", text(&o));
+    // ... and --config-dat supplies it, under any name.
+    let config = dir.join("controller-config.dat");
+    std::fs::copy(root().join("samples/krl/$config.dat"), &config).unwrap();
+    let o = robomach(&[
+        "rewrite",
+        alone.join("FACE_ILF.src").to_str().unwrap(),
+        "--config-dat",
+        config.to_str().unwrap(),
+        "--feed-scale",
+        "0.9",
+        "-o",
+        dir.join("y").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert_eq!(
+        std::fs::read_to_string(dir.join("y/FACE_ILF.src")).unwrap(),
+        std::fs::read_to_string(out.join("FACE_ILF.src")).unwrap()
+    );
+}
+
+#[test]
+fn output_paths_mean_the_same_for_one_file_and_for_many() {
+    let dir = scratch("output-paths");
+    let krl = root().join("samples/krl/POCKET_MILL.src");
+    let gcode = root().join("samples/gcode/bracket-finish.nc");
+    // A path ending in / or without an extension is a directory, created with its parents.
+    for (program, out) in [(&krl, dir.join("a/krl/")), (&gcode, dir.join("a/gcode/")), (&gcode, dir.join("b/gcode"))] {
+        let o = robomach(&["rewrite", program.to_str().unwrap(), "--feed-scale", "0.9", "-o", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{:?}", text(&o));
+        assert!(out.join(program.file_name().unwrap()).is_file(), "{}", out.display());
+    }
+    // A file path: a one-file program is written there (its folder created) ...
+    let file = dir.join("c/new.nc");
+    let o = robomach(&["rewrite", gcode.to_str().unwrap(), "--feed-scale", "0.9", "-o", file.to_str().unwrap()]);
+    assert!(o.status.success() && file.is_file(), "{:?}", text(&o));
+    // ... a program of several files is refused, nothing written.
+    let file = dir.join("d/new.src");
+    let o = robomach(&["rewrite", krl.to_str().unwrap(), "--feed-scale", "0.9", "-o", file.to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).1.contains("expected a directory"), "{:?}", text(&o));
+    assert!(!dir.join("d").exists());
+    // No temp directory or file is left beside the outputs.
+    let left: Vec<String> =
+        std::fs::read_dir(dir.join("a")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert!(left.iter().all(|n| !n.starts_with('.')), "{left:?}");
+}
+
+#[test]
+fn rewritten_programs_say_what_they_are_and_take_a_new_name_in_every_dialect() {
+    // (sample, --program-name, new main file, the name as written, the header's comment syntax)
+    let cases = [
+        ("gcode/bracket-finish.nc", "2002", "bracket-finish.nc", "O2002", "(robomach "),
+        ("apt/bracket-5axis.cl", "BRACKET REWORK", "bracket-5axis.cl", "PARTNO / BRACKET REWORK", "$$ robomach "),
+        ("inform/FACE.JBI", "FACE2", "FACE2.JBI", "//NAME FACE2", "'robomach "),
+        ("krl/POCKET_MILL.src", "POCKET_2", "POCKET_2.src", "DEF POCKET_2(", "; robomach "),
+        ("rapid/PocketMill.mod", "Pocket2", "Pocket2.mod", "MODULE Pocket2", "! robomach "),
+        ("fanuc/POCKET_FINISH.LS", "POCKET_2", "POCKET_2.LS", "/PROG  POCKET_2", ":  !robomach "),
+    ];
+    let job = root().join("samples/jobs/bracket.toml");
+    for (sample, name, file, written, comment) in cases {
+        let dir = scratch(&format!("label-{}", sample.replace('/', "-")));
+        let path = root().join("samples").join(sample);
+        let out = dir.join("out");
+        let o = robomach(&[
+            "rewrite",
+            path.to_str().unwrap(),
+            "--job",
+            job.to_str().unwrap(),
+            "--feed-scale",
+            "0.9",
+            "--program-name",
+            name,
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{sample}: {:?}", text(&o));
+        let main = out.join(file);
+        let t = std::fs::read_to_string(&main).unwrap_or_else(|e| panic!("{sample}: {}: {e}", main.display()));
+        assert!(t.contains(written), "{sample}: {t}");
+        let version = format!("{comment}{} rewrite", env!("CARGO_PKG_VERSION"));
+        assert!(t.contains(&version), "{sample}: the header names robomach and its version: {t}");
+        assert!(t.contains("changed: feeds x0.9 on"), "{sample}: what was changed: {t}");
+        // (INFORM and Fanuc wrap comments at 32 characters)
+        assert!(t.contains("robomach predicted max") && t.contains("not computed"), "{sample}: {t}");
+        // It reads back to the same motions as the program rewritten without a label.
+        let before = motions_of(&path);
+        let after = motions_of(&main);
+        assert_eq!(before.len(), after.len(), "{sample}");
+        if sample.starts_with("krl") {
+            let dat = std::fs::read_to_string(out.join("POCKET_2.dat")).unwrap();
+            assert!(dat.contains("DEFDAT  POCKET_2") || dat.contains("DEFDAT POCKET_2"), "{dat}");
+        }
+        if sample.starts_with("fanuc") {
+            // statements numbered 1..n in order, LINE_COUNT = n
+            let mn: Vec<&str> = t.lines().skip_while(|l| *l != "/MN").skip(1).take_while(|l| !l.starts_with('/')).collect();
+            let numbers: Vec<usize> = mn.iter().filter_map(|l| l.trim_start().split(':').next()?.parse().ok()).collect();
+            assert_eq!(numbers, (1..=numbers.len()).collect::<Vec<_>>(), "{t}");
+            assert!(
+                t.lines().any(|l| l.starts_with("LINE_COUNT") && l.trim_end().ends_with(&format!("= {};", numbers.len()))),
+                "{t}"
+            );
+        }
+        // Rewriting the rewritten program replaces the header, it does not stack a second one.
+        let again = dir.join("again");
+        let o = robomach(&[
+            "rewrite",
+            main.to_str().unwrap(),
+            "--job",
+            job.to_str().unwrap(),
+            "--feed-scale",
+            "0.9",
+            "-o",
+            again.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{sample}: {:?}", text(&o));
+        let t2 = std::fs::read_to_string(again.join(file)).unwrap();
+        assert_eq!(t2.matches(&version).count(), 1, "{sample}: {t2}");
+        // A name the dialect does not take is refused before anything is written.
+        let o = robomach(&[
+            "rewrite",
+            path.to_str().unwrap(),
+            "--feed-scale",
+            "0.9",
+            "--program-name",
+            "bad\tname",
+            "-o",
+            dir.join("bad").to_str().unwrap(),
+        ]);
+        assert!(!o.status.success() && text(&o).1.contains("--program-name"), "{sample}: {:?}", text(&o));
+        assert!(!dir.join("bad").exists(), "{sample}");
+    }
+    // An edit that changes nothing writes no header (the program stays byte for byte).
+    let dir = scratch("label-none");
+    let path = root().join("samples/gcode/bracket-finish.nc");
+    let o = robomach(&[
+        "rewrite",
+        path.to_str().unwrap(),
+        "--max-lines-per-page",
+        "100000",
+        "-o",
+        dir.join("same.nc").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert_eq!(std::fs::read(dir.join("same.nc")).unwrap(), std::fs::read(&path).unwrap());
 }
 
 /// The bracket sample job with `edit` applied to its text, written into `dir` with the program

@@ -187,6 +187,10 @@ enum Command {
         /// Which [[operation]] of the job gives the cutting conditions (1-based).
         #[arg(long, default_value_t = 1)]
         operation: usize,
+        /// KRL: the controller's $config.dat (default: the job's [program] krl_config_dat, else
+        /// the one beside the program).
+        #[arg(long)]
+        config_dat: Option<PathBuf>,
         /// Exit 0 even when points are unreachable, out of the joint limits or near a singularity.
         #[arg(long)]
         allow_unreachable: bool,
@@ -243,7 +247,17 @@ struct RewriteArgs {
     /// Split into pages (a main program calling them) above this many lines per file.
     #[arg(long)]
     max_lines_per_page: Option<usize>,
-    /// Output file, or directory for multi-file programs (never the original's).
+    /// KRL: the controller's $config.dat (default: the job's [program] krl_config_dat, else the
+    /// one beside the program).
+    #[arg(long)]
+    config_dat: Option<PathBuf>,
+    /// New program name (INFORM job, KRL DEF, RAPID module, Fanuc /PROG, APT PARTNO; the main
+    /// file is renamed to it) or number (G-code O number).
+    #[arg(long)]
+    program_name: Option<String>,
+    /// Output directory (an existing one, or a path ending in / or without an extension:
+    /// created, all files written or none), or output file for a one-file program (never the
+    /// original's).
     #[arg(short = 'o', long)]
     out: Option<PathBuf>,
     /// Overwrite the original files, writing a backup (.bak) of each first; each keeps its mode
@@ -273,6 +287,8 @@ impl RewriteArgs {
             },
             out: self.out,
             in_place: self.in_place,
+            config_dat: self.config_dat,
+            program_name: self.program_name,
             force: self.force,
         })
     }
@@ -344,8 +360,8 @@ fn main() -> ExitCode {
         Command::Lobes { model, point, operation, out } => {
             cli::lobes::run(&model.options(), point, operation, &out).map(Into::into)
         }
-        Command::ExportExcel { program, job, out, operation, allow_unreachable } => {
-            cli::export_excel::run(&program, &job, out.as_deref(), operation, allow_unreachable)
+        Command::ExportExcel { program, job, out, operation, config_dat, allow_unreachable } => {
+            cli::export_excel::run(&program, &job, out.as_deref(), operation, config_dat.as_deref(), allow_unreachable)
         }
         Command::Materials => cli::materials::run().map(Into::into),
         Command::Cam { files, settings, in_place, allow_unreachable } => {

@@ -17,6 +17,7 @@ pub mod gcode_program;
 pub mod inform;
 pub mod krl;
 pub mod motion_toolpath;
+pub mod program_label;
 pub mod rapid;
 pub mod registry;
 pub mod text_edit;
@@ -223,6 +224,10 @@ pub struct NcOptions {
     /// Length unit of a program that does not select one (G-code before any G20/G21/G70/G71,
     /// an APT CLDATA file without UNITS): inch if true, mm if false (default).
     pub default_units_inch: bool,
+    /// KRL: the controller's `$config.dat` (global points and data sets such as `XHOME`,
+    /// `FHOME`, `PDEFAULT`) to read with a `.src` program; `None` (default) reads a
+    /// `$config.dat` beside the program when there is one ([`registry::read_program`]).
+    pub krl_config_dat: Option<PathBuf>,
 }
 
 /// Unit of INFORM `V=`.
@@ -252,6 +257,7 @@ impl Default for NcOptions {
             chord_tolerance: 0.01e-3,
             fanuc_frame_register: None,
             default_units_inch: false,
+            krl_config_dat: None,
         }
     }
 }

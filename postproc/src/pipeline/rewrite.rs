@@ -4,7 +4,8 @@
 //! dialect's writer ([`rewrite_program`](crate::pipeline::program_edits::rewrite_program)).
 
 use crate::inputs::job::Job;
-use crate::nc::motion_toolpath::{ToolpathContext, motions_to_toolpath};
+use crate::nc::motion_toolpath::{ToolpathContext, cutting_tcp_feeds, motions_to_toolpath};
+use crate::nc::program_label::ProgramLabel;
 use crate::nc::{FeedEdit, NcOptions, NcProgram, ProgramEdits, SAME_FEED};
 use crate::pipeline::program_edits::placement_edit;
 use robomach::cell::{Cell, Placement};
@@ -85,6 +86,44 @@ impl RewriteEdits {
         }
         Ok(())
     }
+
+    /// What the edits change, one phrase each, for the rewritten program's header
+    /// ([`crate::nc::program_label`]): `feeds` cutting motions got a new feed.
+    pub fn describe(&self, feeds: usize) -> Vec<String> {
+        let mut out = Vec::new();
+        let range = match (self.motions, self.lines) {
+            (Some(m), _) => format!(" of motions {}-{}", m.first, m.last),
+            (None, Some(l)) => format!(" on lines {}-{}", l.first, l.last),
+            (None, None) => String::new(),
+        };
+        if let Some(s) = self.feed_scale {
+            out.push(format!("feeds x{s} on {feeds} cutting motions{range}"));
+        }
+        if let Some(f) = self.feed_mm_min {
+            out.push(format!("feed {f} mm/min on {feeds} cutting motions{range}"));
+        }
+        if let Some([x, y, z]) = self.placement_mm {
+            let r = self.rotation_deg.map(|r| format!(", rotated {r} deg")).unwrap_or_default();
+            out.push(format!("workpiece placed at {x}, {y}, {z} mm{r}"));
+        }
+        if let Some(n) = self.max_lines_per_page {
+            out.push(format!("paged at {n} lines per file"));
+        }
+        out
+    }
+}
+
+/// The header and name of a program rewritten offline with `req` and its `edits`
+/// ([`crate::nc::program_label`]): what changed, no predicted deviation (an offline rewrite
+/// runs no simulation), and the new name, if any.
+pub fn rewrite_label(req: &RewriteEdits, edits: &ProgramEdits, program_name: Option<String>) -> ProgramLabel {
+    ProgramLabel {
+        changes: req.describe(edits.feeds.len()),
+        max_deviation: None,
+        left_out: 0,
+        deviation_basis: String::new(),
+        program_name,
+    }
 }
 
 /// The edits of an offline rewrite and what it left as it was.
@@ -113,23 +152,34 @@ pub fn rewrite_edits(
     let cell = job.map_or_else(Cell::default_demo, |j| j.cell);
     let mut edits = ProgramEdits { max_lines_per_file: req.max_lines_per_page, ..ProgramEdits::default() };
     let mut notes = Vec::new();
-    // Feeds: the programmed TCP feed of each cutting motion, from the motion model.
+    // Feeds: the programmed TCP feed of each cutting motion, from the motion model. Without a
+    // job there is no robot to check the motions against, and where every cutting motion states
+    // its TCP speed the feeds are read off the motions without sampling the toolpath; with a
+    // job (joint limits, reach and base checked on the sampled chords) or a feed that depends on
+    // the path length, from the toolpath.
     if req.feed_scale.is_some() || req.feed_mm_min.is_some() {
-        let chain = Chain::new(&robot);
-        let ctx = ToolpathContext {
-            robot: job.map(|j| &j.robot),
-            chain: &chain,
-            tcp: cell.tcp_frame(),
-            part_in_base: cell.part_in_base(),
+        let fast = if job.is_none() { cutting_tcp_feeds(program) } else { None };
+        let feed_of = match fast {
+            Some(feeds) => feeds,
+            None => {
+                let chain = Chain::new(&robot);
+                let ctx = ToolpathContext {
+                    robot: job.map(|j| &j.robot),
+                    chain: &chain,
+                    tcp: cell.tcp_frame(),
+                    part_in_base: cell.part_in_base(),
+                };
+                let chord = job.map_or(options.chord_tolerance, |j| j.chord_tolerance);
+                let vertices = motions_to_toolpath(program, &ctx, chord).map_err(|e| e.to_string())?;
+                let mut feed_of: BTreeMap<usize, f64> = BTreeMap::new();
+                for v in vertices.iter().filter(|v| v.kind == MotionKind::Feed) {
+                    feed_of.entry(v.motion).or_insert(v.feed);
+                }
+                feed_of.into_iter().collect()
+            }
         };
-        let chord = job.map_or(options.chord_tolerance, |j| j.chord_tolerance);
-        let vertices = motions_to_toolpath(program, &ctx, chord).map_err(|e| e.to_string())?;
-        let mut feed_of: BTreeMap<usize, f64> = BTreeMap::new();
-        for v in vertices.iter().filter(|v| v.kind == MotionKind::Feed) {
-            feed_of.entry(v.motion).or_insert(v.feed);
-        }
         let mut selected = 0usize;
-        for (&m, &f) in &feed_of {
+        for &(m, f) in &feed_of {
             let motion = &program.motions[m];
             if req.motions.is_some_and(|r| !r.contains(m + 1))
                 || req.lines.is_some_and(|r| motion.statement.file != 0 || !r.contains(motion.statement.line))

@@ -789,6 +789,23 @@ fn first_code_word(text: &str) -> Option<&str> {
     None
 }
 
+/// The name of the data list a `.dat` declares (`DEFDAT  $CONFIG` -> `$CONFIG`), so that a
+/// `$config.dat` given under another file name is still the global one.
+fn defdat_name(text: &str) -> Option<&str> {
+    for l in lines(text).take(200) {
+        let t = text[l.start..l.end].trim_start_matches('\u{feff}').trim();
+        if t.is_empty() || t.starts_with(';') || t.starts_with('&') {
+            continue;
+        }
+        let mut words = t.split_whitespace();
+        return match words.next() {
+            Some(w) if w.eq_ignore_ascii_case("DEFDAT") => words.next(),
+            _ => None,
+        };
+    }
+    None
+}
+
 /// Whether file `f` is a `.dat` (by name, else by content).
 pub(crate) fn is_dat(f: &SourceFile) -> bool {
     let n = f.name.as_str();
@@ -853,7 +870,8 @@ pub(crate) fn parse_modules<'a>(files: &'a [SourceFile], sink: &mut Sink<'a>, ge
     for d in dats {
         let st = stem(&files[d].name);
         let owner = modules.iter().position(|m| m.dat.is_none() && stem(&files[m.src].name).eq_ignore_ascii_case(st));
-        let config = st.eq_ignore_ascii_case("$config");
+        let config =
+            st.eq_ignore_ascii_case("$config") || defdat_name(&files[d].text).is_some_and(|n| n.eq_ignore_ascii_case("$config"));
         if owner.is_none() && !config {
             let l = Line { start: 0, end: files[d].text.find('\n').unwrap_or(files[d].text.len()), next: 0, no: 1 };
             p.sink.warn(
@@ -2398,7 +2416,7 @@ impl<'p, 'a> Exec<'p, 'a, '_> {
                         Act::Ldat => "LDAT",
                         Act::Pdat => "PDAT",
                     })),
-                    None => self.sink.error(file, &line, name.0, format!("{} is not declared in the .dat (global data sets from $config.dat are read only when $config.dat is given)", key.name)),
+                    None => self.sink.error(file, &line, name.0, format!("{} is not declared in the .dat (global data sets come from the $config.dat in the program's folder, or the one --config-dat or the job's [program] krl_config_dat names)", key.name)),
                 }
             }
             Stmt::PointAssign { name, index, point, line } => {
@@ -2502,7 +2520,7 @@ impl<'p, 'a> Exec<'p, 'a, '_> {
                 let key = Key { name: &text[name.0..name.1], index };
                 let Some((scope, d)) = self.lookup(m, &key) else {
                     let what = if index == NO_INDEX { key.name.to_owned() } else { format!("{}[{index}]", key.name) };
-                    self.sink.error(file, line, name.0, format!("point {what} is not declared with a value in the .dat (global points from $config.dat are read only when $config.dat is given)"));
+                    self.sink.error(file, line, name.0, format!("point {what} is not declared with a value in the .dat (global points come from the $config.dat in the program's folder, or the one --config-dat or the job's [program] krl_config_dat names)"));
                     return None;
                 };
                 if !matches!(d.kind, DeclKind::Pos | DeclKind::Axis) {
