@@ -285,6 +285,162 @@ pub fn nearest_in_limits(q: f64, reference: f64, lo: f64, hi: f64) -> Option<f64
     best
 }
 
+/// What [`IkSolver::visit_branches`] does with the solution tree: asked before each branch
+/// whether to follow it, handed every complete solution. Indices give a solution's position in
+/// the full enumeration order: shoulder root `i1`, arm root `i3`, wrist root `iw` (order
+/// `4 i1 + 2 i3 + iw`), whatever order the shoulder roots are walked in.
+trait BranchVisitor {
+    /// The order to walk the two shoulder roots in, given their chain angles.
+    fn shoulder_order(&self, _th1a: f64, _th1b: f64) -> [usize; 2] {
+        [0, 1]
+    }
+    /// The order to walk the two arm (joint 3) roots in, given their chain angles.
+    fn arm_order(&self, _th3a: f64, _th3b: f64) -> [usize; 2] {
+        [0, 1]
+    }
+    /// Follow shoulder root `i1` (chain angle `th1`, label `back`)?
+    fn shoulder(&mut self, i1: usize, back: bool, th1: f64) -> bool;
+    /// Follow the arm branch with elbow label `elbow_down` (before joint 2's angle is taken)?
+    fn elbow_known(&mut self, elbow_down: bool) -> bool;
+    /// Follow arm root `i3` with chain angles `th2`, `th3`?
+    fn arm(&mut self, i3: usize, th2: f64, th3: f64) -> bool;
+    /// Whether a wrist solution with this flip label is wanted.
+    fn wants_flip(&self, flip: bool) -> bool;
+    /// A complete solution (chain angles), wrist root `iw`.
+    fn solution(&mut self, iw: usize, th: [f64; NJ], configuration: Configuration);
+}
+
+/// Collects the solutions in enumeration order, optionally of one configuration only.
+struct Collect<'a> {
+    only: Option<Configuration>,
+    out: &'a mut [([f64; NJ], Configuration); 8],
+    n: usize,
+}
+
+impl BranchVisitor for Collect<'_> {
+    #[inline(always)]
+    fn shoulder(&mut self, _: usize, back: bool, _: f64) -> bool {
+        self.only.is_none_or(|c| c.back == back)
+    }
+    #[inline(always)]
+    fn elbow_known(&mut self, elbow_down: bool) -> bool {
+        self.only.is_none_or(|c| c.elbow_down == elbow_down)
+    }
+    #[inline(always)]
+    fn arm(&mut self, _: usize, _: f64, _: f64) -> bool {
+        true
+    }
+    #[inline(always)]
+    fn wants_flip(&self, flip: bool) -> bool {
+        self.only.is_none_or(|c| c.flip == flip)
+    }
+    #[inline(always)]
+    fn solution(&mut self, _: usize, th: [f64; NJ], configuration: Configuration) {
+        self.out[self.n] = (th, configuration);
+        self.n += 1;
+    }
+}
+
+/// Branch-and-bound search of the solution nearest a reference ([`IkSolver::nearest_solution`]).
+struct NearestTo<'a> {
+    solver: &'a IkSolver,
+    reference: &'a Joints,
+    margin: f64,
+    /// Controller values of the joints fixed so far on the current branch.
+    q: [f64; NJ],
+    /// Enumeration index of the current branch so far (`4 i1 + 2 i3`).
+    key: usize,
+    /// Squared distance of the joints fixed so far (a lower bound of the branch's solutions).
+    bound: f64,
+    back: bool,
+    elbow_down: bool,
+    /// Best so far: squared distance, enumeration index, solution.
+    best: Option<(f64, usize, IkSolution)>,
+    /// A geometric solution exists (inside the limits or not).
+    any_geometric: bool,
+}
+
+impl NearestTo<'_> {
+    /// Whether a branch whose partial squared distance is `bound` can still hold the answer.
+    /// The full distance is a sum of more non-negative squares than `bound`: in any summation
+    /// order it is at least `bound` up to a few roundings (the relative slack covers them).
+    #[inline(always)]
+    fn may_win(&self, bound: f64) -> bool {
+        self.best.is_none_or(|(d, _, _)| bound * (1.0 - 1e-12) <= d)
+    }
+}
+
+impl BranchVisitor for NearestTo<'_> {
+    /// The root with the smaller joint-1 distance from the reference first (wrapped).
+    #[inline(always)]
+    fn shoulder_order(&self, th1a: f64, th1b: f64) -> [usize; 2] {
+        let s = self.solver;
+        let d = |th: f64| wrap_angle((th - s.offset[0]) * s.sign[0] - self.reference[0]).abs();
+        if d(th1b) < d(th1a) { [1, 0] } else { [0, 1] }
+    }
+    /// The root with the smaller joint-3 distance from the reference first (wrapped).
+    #[inline(always)]
+    fn arm_order(&self, th3a: f64, th3b: f64) -> [usize; 2] {
+        let s = self.solver;
+        let d = |th: f64| wrap_angle((th - s.offset[2]) * s.sign[2] - self.reference[2]).abs();
+        if d(th3b) < d(th3a) { [1, 0] } else { [0, 1] }
+    }
+    #[inline(always)]
+    fn shoulder(&mut self, i1: usize, back: bool, th1: f64) -> bool {
+        self.back = back;
+        self.key = 4 * i1;
+        match self.solver.joint_near_zero(0, th1, self.margin) {
+            Some(q1) => {
+                self.q[0] = q1;
+                let d = q1 - self.reference[0];
+                self.bound = d * d;
+                self.may_win(self.bound)
+            }
+            // No solution of this root is inside the limits; walk it only while its existence
+            // decides between "out of limits" and "unreachable" (no solution found yet).
+            None => {
+                self.bound = f64::INFINITY;
+                self.best.is_none() && !self.any_geometric
+            }
+        }
+    }
+    #[inline(always)]
+    fn elbow_known(&mut self, elbow_down: bool) -> bool {
+        self.elbow_down = elbow_down;
+        true
+    }
+    #[inline(always)]
+    fn arm(&mut self, i3: usize, th2: f64, th3: f64) -> bool {
+        self.key = (self.key & !3) | (2 * i3);
+        if !self.bound.is_finite() {
+            return self.best.is_none() && !self.any_geometric;
+        }
+        let (Some(q2), Some(q3)) = (self.solver.joint_near_zero(1, th2, self.margin), self.solver.joint_near_zero(2, th3, self.margin))
+        else {
+            return self.best.is_none() && !self.any_geometric;
+        };
+        self.q[1] = q2;
+        self.q[2] = q3;
+        let (d2, d3) = (q2 - self.reference[1], q3 - self.reference[2]);
+        self.may_win(self.bound + d2 * d2 + d3 * d3)
+    }
+    #[inline(always)]
+    fn wants_flip(&self, _: bool) -> bool {
+        true
+    }
+    #[inline(always)]
+    fn solution(&mut self, iw: usize, th: [f64; NJ], configuration: Configuration) {
+        self.any_geometric = true;
+        debug_assert_eq!((configuration.back, configuration.elbow_down), (self.back, self.elbow_down));
+        let Some(q) = self.solver.to_controller_near_zero(&th, self.margin) else { return };
+        let dist = (q - self.reference).norm_squared();
+        let key = self.key + iw;
+        if self.best.is_none_or(|(d, k, _)| dist < d || (dist == d && key < k)) {
+            self.best = Some((dist, key, IkSolution { q, configuration }));
+        }
+    }
+}
+
 impl IkSolver {
     /// Build the solver, checking that the robot has the required structure.
     pub fn new(robot: &Robot) -> Result<Self, RobotError> {
@@ -378,27 +534,37 @@ impl IkSolver {
     /// the limits; with `only`, just those of that configuration (a branch whose label is known
     /// is dropped before the trigonometry of the joints after it). `flange` is the target pose
     /// of the flange (`T_b_6`).
+    fn solve_theta(&self, flange: &Frame, only: Option<Configuration>, out: &mut [([f64; NJ], Configuration); 8]) -> usize {
+        let mut collect = Collect { only, out, n: 0 };
+        self.visit_branches(flange, &mut collect);
+        collect.n
+    }
+
+    /// Walks the solution tree of `flange` (shoulder, arm, wrist), asking `visitor` before each
+    /// branch whether to follow it and handing it every complete solution (chain angles, labels,
+    /// and its position in the full enumeration order, [`BranchVisitor`]).
     ///
     /// Rotations are applied to vectors (Rodrigues) from the cosine and sine that each
     /// subproblem yields, so no angle is turned back into a rotation through sin/cos: the only
     /// transcendental calls are the atan2/acos that give the angles themselves.
-    fn solve_theta(&self, flange: &Frame, only: Option<Configuration>, out: &mut [([f64; NJ], Configuration); 8]) -> usize {
+    #[inline(always)]
+    fn visit_branches(&self, flange: &Frame, visitor: &mut impl BranchVisitor) {
         let w = &self.w;
         let pw = flange.transform_point(&self.c_flange);
         let u = pw - self.r1;
         let a1 = w[1].dot(&u);
         let b1 = self.w01.dot(&u);
-        let Some(th1s) = Harmonic::new(a1, b1).roots(self.b) else { return 0 };
-        let mut n = 0;
+        let Some(th1s) = Harmonic::new(a1, b1).roots(self.b) else { return };
         // Rotation target of the wrist: R_w = R03^T R_t M^T, needed only applied to w6 and to
         // the joint-6 reference x6.
         let rt_m = flange.r * self.m_rot.transpose();
         let (t6, tx) = (rt_m * w[5], rt_m * self.x6);
         let (w4, w5, w6) = (&w[3], &w[4], &w[5]);
-        for (th1, c1, s1) in th1s {
+        for i1 in visitor.shoulder_order(th1s[0].0, th1s[1].0) {
+            let (th1, c1, s1) = th1s[i1];
             let pp = self.r1 + rotate_vec(&w[0], c1, -s1, &u); // wrist centre with joint 1 undone
             let back = (pp - self.r1).dot(&self.forward) < 0.0;
-            if only.is_some_and(|c| c.back != back) {
+            if !visitor.shoulder(i1, back, th1) {
                 continue;
             }
             let (v1, x1) = (rotate_vec(&w[0], c1, -s1, &t6), rotate_vec(&w[0], c1, -s1, &tx));
@@ -406,17 +572,21 @@ impl IkSolver {
             let delta2 = (pp - self.r2).norm_squared();
             let d = 0.5 * (delta2 - self.ww_2 - self.u3_2);
             let Some(th3s) = self.arm3.roots(d) else { continue };
-            for (th3, c3, s3) in th3s {
+            for i3 in visitor.arm_order(th3s[0].0, th3s[1].0) {
+                let (th3, c3, s3) = th3s[i3];
                 let x3 = rotate_vec(&w[2], c3, s3, &self.u3) + self.ww;
                 let target = pp - self.r2;
                 let turn2 = Turn::new(&w[1], &x3, &target);
                 let elbow = rotate_vec(&w[1], turn2.c, turn2.s, &self.ww); // elbow point relative to r2
                 let s = w[1].dot(&target.cross(&elbow)) * self.elbow_sign0;
                 let elbow_down = (s < 0.0) != back;
-                if only.is_some_and(|c| c.elbow_down != elbow_down) {
+                if !visitor.elbow_known(elbow_down) {
                     continue;
                 }
                 let th2 = turn2.angle();
+                if !visitor.arm(i3, th2, th3) {
+                    continue;
+                }
                 // R03^T = R3^T R2^T R1^T applied to R_t M^T w6 and R_t M^T x6.
                 let undo23 = |a: &Vector3<f64>| rotate_vec(&w[2], c3, -s3, &rotate_vec(&w[1], turn2.c, -turn2.s, a));
                 let (v, xw) = (undo23(&v1), undo23(&x1));
@@ -445,35 +615,49 @@ impl IkSolver {
                 if self.orthogonal_wrist {
                     let (z, turn5, th5) = wrist(g);
                     let (flip_a, flip_b) = (self.flip_of(th5), self.flip_of(-th5));
-                    let want_a = only.is_none_or(|c| c.flip == flip_a);
-                    let want_b = only.is_none_or(|c| c.flip == flip_b);
+                    let want_a = visitor.wants_flip(flip_a);
+                    let want_b = visitor.wants_flip(flip_b);
                     if !(want_a || want_b) {
                         continue;
                     }
                     let (th4, th6) = rest(&z, &turn5);
                     if want_a {
-                        out[n] = ([th1, th2, th3, th4, th5, th6], Configuration { back, elbow_down, flip: flip_a });
-                        n += 1;
+                        visitor.solution(0, [th1, th2, th3, th4, th5, th6], Configuration { back, elbow_down, flip: flip_a });
                     }
                     if want_b {
-                        out[n] = ([th1, th2, th3, th4 + PI, -th5, th6 + PI], Configuration { back, elbow_down, flip: flip_b });
-                        n += 1;
+                        visitor
+                            .solution(1, [th1, th2, th3, th4 + PI, -th5, th6 + PI], Configuration { back, elbow_down, flip: flip_b });
                     }
                 } else {
-                    for gamma in [g, -g] {
+                    for (iw, gamma) in [g, -g].into_iter().enumerate() {
                         let (z, turn5, th5) = wrist(gamma);
                         let flip = self.flip_of(th5);
-                        if only.is_some_and(|c| c.flip != flip) {
+                        if !visitor.wants_flip(flip) {
                             continue;
                         }
                         let (th4, th6) = rest(&z, &turn5);
-                        out[n] = ([th1, th2, th3, th4, th5, th6], Configuration { back, elbow_down, flip });
-                        n += 1;
+                        visitor.solution(iw, [th1, th2, th3, th4, th5, th6], Configuration { back, elbow_down, flip });
                     }
                 }
             }
         }
-        n
+    }
+
+    /// Controller value of chain angle `th` of joint `i` nearest zero inside the limits shrunk by
+    /// `margin` ([`Self::to_controller_near_zero`] for one joint).
+    #[inline]
+    fn joint_near_zero(&self, i: usize, th: f64, margin: f64) -> Option<f64> {
+        let qi = wrap_angle((th - self.offset[i]) * self.sign[i]);
+        let [lo, hi] = self.limits[i];
+        let (lo, hi) = (lo + margin, hi - margin);
+        if qi >= lo && qi <= hi && qi.abs() < PI {
+            Some(qi)
+        } else if self.single_turn[i] {
+            // No other representative fits limits inside [-pi, pi].
+            if qi >= lo && qi <= hi { Some(qi) } else { None }
+        } else {
+            nearest_in_limits(qi, 0.0, lo, hi)
+        }
     }
 
     /// Controller values of chain angles, each joint moved to its representative inside
@@ -495,17 +679,7 @@ impl IkSolver {
     fn to_controller_near_zero(&self, th: &[f64; NJ], margin: f64) -> Option<Joints> {
         let mut q = [0.0; NJ];
         for i in 0..NJ {
-            let qi = wrap_angle((th[i] - self.offset[i]) * self.sign[i]);
-            let [lo, hi] = self.limits[i];
-            let (lo, hi) = (lo + margin, hi - margin);
-            q[i] = if qi >= lo && qi <= hi && qi.abs() < PI {
-                qi
-            } else if self.single_turn[i] {
-                // No other representative fits limits inside [-pi, pi].
-                if qi >= lo && qi <= hi { qi } else { return None }
-            } else {
-                nearest_in_limits(qi, 0.0, lo, hi)?
-            };
+            q[i] = self.joint_near_zero(i, th[i], margin)?;
         }
         Some(Joints::from(q))
     }
@@ -548,6 +722,35 @@ impl IkSolver {
         match best {
             Some((_, q)) => IkNearest::Found(IkSolution { q, configuration }),
             None if on_branch => IkNearest::OutOfLimits,
+            None => IkNearest::Unreachable,
+        }
+    }
+
+    /// Of all solutions inside the limits shrunk by `margin` [rad] (each joint at its
+    /// representative nearest zero, as [`IkSolver::solve`]), the one nearest `reference`
+    /// (Euclidean in joint space; on a tie the first of [`IkSolver::solve`]'s order): the same
+    /// result as `solve` followed by the minimum over its solutions, without the trigonometry of
+    /// the branches that cannot win. The shoulder branch nearer the reference is walked first;
+    /// a branch is dropped once the distance of its joints known so far exceeds that of the best
+    /// solution found (the distance only grows with more joints). [`IkNearest::OutOfLimits`]:
+    /// geometric solutions exist, none inside the limits.
+    pub fn nearest_solution(&self, flange: &Frame, reference: &Joints, margin: f64) -> IkNearest {
+        let mut v = NearestTo {
+            solver: self,
+            reference,
+            margin,
+            q: [0.0; NJ],
+            key: 0,
+            bound: 0.0,
+            back: false,
+            elbow_down: false,
+            best: None,
+            any_geometric: false,
+        };
+        self.visit_branches(flange, &mut v);
+        match v.best {
+            Some((_, _, s)) => IkNearest::Found(s),
+            None if v.any_geometric => IkNearest::OutOfLimits,
             None => IkNearest::Unreachable,
         }
     }
@@ -774,6 +977,53 @@ mod tests {
     /// `solve_nearest` (which prunes branches early) equals filtering the full solution set by
     /// configuration and taking the in-limit solution nearest the reference; and every
     /// solution reproduces the pose.
+    /// The branch-and-bound search returns exactly what the full solve and a minimum over its
+    /// solutions give (same bits, first on ties), for references near and far from the
+    /// solutions, with margins that push solutions out of the limits, and for targets out of
+    /// reach.
+    #[test]
+    fn nearest_solution_equals_the_minimum_over_all_solutions() {
+        for (robot, s) in [gp225(), skewed_wrist()] {
+            let mut seed = 977u64;
+            let mut rnd = || {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (seed >> 11) as f64 / (1u64 << 53) as f64
+            };
+            let (mut found, mut limits, mut unreachable) = (0, 0, 0);
+            let mut all = IkSolutions::default();
+            for k in 0..3000 {
+                let q = Joints::from_fn(|i, _| {
+                    let [lo, hi] = robot.joints[i].limits;
+                    lo + (hi - lo) * rnd()
+                });
+                let mut target = s.chain().flange_pose(&q);
+                if k % 10 == 0 {
+                    target.p *= 3.0; // out of reach
+                }
+                let margin = [0.0, 0.05, 0.6][k % 3];
+                let reference = if k % 2 == 0 { deg([0.0, 30.0, 0.0, 0.0, -60.0, 0.0]) } else { Joints::from_fn(|_, _| (rnd() - 0.5) * 7.0) };
+                s.solve(&target, margin, &mut all);
+                let best = all
+                    .as_slice()
+                    .iter()
+                    .min_by(|a, b| (a.q - reference).norm_squared().total_cmp(&(b.q - reference).norm_squared()));
+                let expected = match best {
+                    Some(b) => IkNearest::Found(*b),
+                    None if all.outside_limits > 0 => IkNearest::OutOfLimits,
+                    None => IkNearest::Unreachable,
+                };
+                let got = s.nearest_solution(&target, &reference, margin);
+                assert_eq!(got, expected, "{}: pose {k}", robot.name);
+                match got {
+                    IkNearest::Found(_) => found += 1,
+                    IkNearest::OutOfLimits => limits += 1,
+                    IkNearest::Unreachable => unreachable += 1,
+                }
+            }
+            assert!(found > 1000 && limits > 50 && unreachable > 100, "{}: {found} {limits} {unreachable}", robot.name);
+        }
+    }
+
     #[test]
     fn nearest_equals_filtered_full_solve() {
         for (robot, s) in [gp225(), skewed_wrist()] {

@@ -19,7 +19,7 @@ use crate::cell::Cell;
 use crate::deviation::{
     AxisSummary, Configuration, DeviationSummary, PeriodStats, PointDeviation, PointStatus, SingularityProximity, ToleranceMetric,
 };
-use crate::inverse_kinematics::{IkNearest, IkSolutions, IkSolver};
+use crate::inverse_kinematics::{IkNearest, IkSolver};
 use crate::joint_compliance::{compliance_map, joint_deflection};
 use crate::milling_forces::ForceHistory;
 use crate::robot::{Frame, Joints, Robot, RobotError};
@@ -161,7 +161,6 @@ pub fn poses_along_path(model: &DeviationModel, points: &[ClPoint], settings: &P
     let nan = Joints::repeat(f64::NAN);
     let mut branch = settings.configuration;
     let mut previous = settings.home;
-    let mut all = IkSolutions::default();
     points
         .iter()
         .map(|p| {
@@ -171,19 +170,11 @@ pub fn poses_along_path(model: &DeviationModel, points: &[ClPoint], settings: &P
             let found = match branch {
                 Some(cfg) => model.ik.solve_nearest(&flange, cfg, &previous, settings.limit_margin),
                 None => {
-                    model.ik.solve(&flange, settings.limit_margin, &mut all);
-                    let best = all
-                        .as_slice()
-                        .iter()
-                        .min_by(|a, b| (a.q - settings.home).norm_squared().total_cmp(&(b.q - settings.home).norm_squared()));
-                    match best {
-                        Some(s) => {
-                            branch = Some(s.configuration);
-                            IkNearest::Found(*s)
-                        }
-                        None if all.outside_limits > 0 => IkNearest::OutOfLimits,
-                        None => IkNearest::Unreachable,
+                    let found = model.ik.nearest_solution(&flange, &settings.home, settings.limit_margin);
+                    if let IkNearest::Found(s) = found {
+                        branch = Some(s.configuration);
                     }
+                    found
                 }
             };
             match found {

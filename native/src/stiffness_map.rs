@@ -17,7 +17,7 @@
 //! arm has in any direction: it comes from `d_i ~ 0` under the combined load ([`MapPoint::eq15_inflated`]).
 
 use crate::cell::Cell;
-use crate::inverse_kinematics::{IkSolutions, IkSolver};
+use crate::inverse_kinematics::{IkNearest, IkSolver};
 use crate::joint_compliance::{compliance_map, joint_deflection};
 use crate::robot::{Frame, Joints, Robot, RobotError};
 use nalgebra::{Matrix3, Matrix6, Vector3};
@@ -165,18 +165,16 @@ impl MapModel {
         Frame { r: Matrix3::from_columns(&[x, z.cross(&x), z]), p: *p_base }
     }
 
-    /// Eq. 15 at one tool position (base frame) and spin; `ik` is scratch.
-    fn analyse(&self, p_base: &Vector3<f64>, spin: f64, settings: &MapSettings, ik: &mut IkSolutions) -> Analysis {
+    /// Eq. 15 at one tool position (base frame) and spin.
+    fn analyse(&self, p_base: &Vector3<f64>, spin: f64, settings: &MapSettings) -> Analysis {
         let nan3 = Vector3::repeat(f64::NAN);
         let flange = Self::tool_down(p_base, spin).compose(&self.tcp_inverse);
-        self.ik.solve(&flange, settings.limit_margin, ik);
-        let best = ik
-            .as_slice()
-            .iter()
-            .min_by(|a, b| (a.q - settings.home).norm_squared().total_cmp(&(b.q - settings.home).norm_squared()));
-        let Some(sol) = best else {
-            let status = if ik.outside_limits > 0 { MapStatus::OutOfLimits } else { MapStatus::Unreachable };
-            return (status, Joints::repeat(f64::NAN), nan3, nan3);
+        let sol = match self.ik.nearest_solution(&flange, &settings.home, settings.limit_margin) {
+            IkNearest::Found(sol) => sol,
+            other => {
+                let status = if other == IkNearest::OutOfLimits { MapStatus::OutOfLimits } else { MapStatus::Unreachable };
+                return (status, Joints::repeat(f64::NAN), nan3, nan3);
+            }
         };
         let mut jac = Matrix6::zeros();
         let pose = self.ik.chain().tool_jacobian(&sol.q, &self.tcp, &mut jac);
@@ -204,7 +202,7 @@ pub fn stiffness_map(
     settings: &MapSettings,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Vec<MapPoint> {
-    map_with(model, grid, progress, |p_base, ik| (model.analyse(p_base, model.spin, settings, ik), model.spin))
+    map_with(model, grid, progress, |p_base| (model.analyse(p_base, model.spin, settings), model.spin))
 }
 
 /// The map with the best rotation about the tool axis at every point: `spins` evenly spaced
@@ -219,14 +217,14 @@ pub fn best_over_spin(
 ) -> Vec<MapPoint> {
     let spins = spins.max(1);
     let step = std::f64::consts::TAU / spins as f64;
-    map_with(model, grid, progress, |p_base, ik| {
+    map_with(model, grid, progress, |p_base| {
         let score = |k: &Vector3<f64>| if k.x.is_finite() { k.min() } else { f64::NEG_INFINITY };
         let nan3 = Vector3::repeat(f64::NAN);
         let mut best: (Analysis, f64) = ((MapStatus::Unreachable, Joints::repeat(f64::NAN), nan3, nan3), 0.0);
         let mut any_limits = false;
         for s in 0..spins {
             let spin = s as f64 * step;
-            let r = model.analyse(p_base, spin, settings, ik);
+            let r = model.analyse(p_base, spin, settings);
             any_limits |= r.0 == MapStatus::OutOfLimits;
             if r.0 == MapStatus::Ok && (best.0.0 != MapStatus::Ok || score(&r.2) > score(&best.0.2)) {
                 best = (r, spin);
@@ -237,27 +235,27 @@ pub fn best_over_spin(
             return best;
         }
         // Golden-section refinement of the spin within one step either side.
-        let f = |spin: f64, ik: &mut IkSolutions| {
-            let r = model.analyse(p_base, spin, settings, ik);
+        let f = |spin: f64| {
+            let r = model.analyse(p_base, spin, settings);
             (score(&r.2), r)
         };
         let g = 0.5 * (5f64.sqrt() - 1.0);
         let (mut a, mut b) = (best.1 - step, best.1 + step);
         let mut c = b - g * (b - a);
         let mut d = a + g * (b - a);
-        let (mut fc, mut rc) = f(c, ik);
-        let (mut fd, mut rd) = f(d, ik);
+        let (mut fc, mut rc) = f(c);
+        let (mut fd, mut rd) = f(d);
         for _ in 0..12 {
             if fc > fd {
                 b = d;
                 (d, fd, rd) = (c, fc, rc);
                 c = b - g * (b - a);
-                (fc, rc) = f(c, ik);
+                (fc, rc) = f(c);
             } else {
                 a = c;
                 (c, fc, rc) = (d, fd, rd);
                 d = a + g * (b - a);
-                (fd, rd) = f(d, ik);
+                (fd, rd) = f(d);
             }
         }
         let (fx, rx, sx) = if fc > fd { (fc, rc, c) } else { (fd, rd, d) };
@@ -272,7 +270,7 @@ fn map_with(
     model: &MapModel,
     grid: &MapGrid,
     progress: &(dyn Fn(usize, usize) + Sync),
-    point: impl Fn(&Vector3<f64>, &mut IkSolutions) -> (Analysis, f64) + Sync,
+    point: impl Fn(&Vector3<f64>) -> (Analysis, f64) + Sync,
 ) -> Vec<MapPoint> {
     const CHUNK: usize = 4096;
     let total = grid.len();
@@ -289,11 +287,11 @@ fn map_with(
         };
         total
     ];
-    out.par_chunks_mut(CHUNK).enumerate().for_each_init(IkSolutions::default, |ik, (c, chunk)| {
+    out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| {
         for (j, mp) in chunk.iter_mut().enumerate() {
             let pt = grid.point(c * CHUNK + j);
             let p_base = model.table.transform_point(&pt);
-            let ((status, q, stiffness, principal_stiffness), spin) = point(&p_base, ik);
+            let ((status, q, stiffness, principal_stiffness), spin) = point(&p_base);
             *mp = MapPoint { position_table: pt, position_base: p_base, status, q, stiffness, principal_stiffness, spin };
         }
         let n = done.fetch_add(chunk.len(), std::sync::atomic::Ordering::Relaxed) + chunk.len();

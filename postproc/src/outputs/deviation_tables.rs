@@ -20,6 +20,7 @@ use rust_xlsxwriter::{Format, FormatAlign, Workbook, Worksheet, XlsxError};
 use crate::inputs::excel_interchange::MAX_DATA_ROWS;
 pub use crate::outputs::atomic_write::{OutputCause, OutputError};
 use crate::outputs::atomic_write::{save_workbook_atomic, write_atomic};
+use crate::outputs::fixed_decimal::push_fixed;
 use crate::outputs::{FILE_DECIMALS, one_based, tidy};
 
 /// Name of the summary sheet.
@@ -591,9 +592,7 @@ pub fn write_deviation_csv(path: &Path, points: &[PointDeviation]) -> Result<(),
                     }
                     Cell::Bool(b) => line.push_str(if *b { "TRUE" } else { "FALSE" }),
                     Cell::Text(s) => push_csv_text(&mut line, s),
-                    Cell::Num(v) if v.is_finite() => {
-                        let _ = write!(line, "{v:.6}");
-                    }
+                    Cell::Num(v) if v.is_finite() => push_fixed(&mut line, *v, FILE_DECIMALS as usize),
                     Cell::Num(_) | Cell::Empty => {}
                 }
             }

@@ -209,6 +209,38 @@ fn envelope(xs: &[f64], ys: &[f64]) -> (Vec<f64>, Vec<f64>) {
     (ox, oy)
 }
 
+/// What the maps of a plan leave out when they thin a large toolpath ([`map_subset`],
+/// [`failed_point_markers`]): `None` when every point is drawn.
+fn map_thinning_note(data: &ReportData<'_>, plan: &ReportPlan<'_>) -> Option<String> {
+    let values: Vec<f64> = plan.points.iter().map(|p| colour_value(p, data.colour, data.metric)).collect();
+    let coloured = (0..plan.points.len()).filter(|&i| plan.points[i].cutting && values[i].is_finite()).count();
+    let failed = plan.points.iter().filter(|p| !p.status.has_deviation()).count();
+    if coloured <= MAX_MAP_POINTS && failed <= MAX_MAP_POINTS {
+        return None;
+    }
+    let drawn = map_subset(plan.points, &values).len();
+    let crosses = failed.div_ceil(failed.div_ceil(MAX_MAP_POINTS).max(1));
+    Some(format!(
+        "{}: the maps draw {drawn} of the {coloured} coloured cutting points (the largest deviation of every {} consecutive ones) and {crosses} of the {failed} crosses; every point is in the CSV file and the workbook.",
+        plan.name,
+        coloured.div_ceil(MAX_MAP_POINTS).max(1)
+    ))
+}
+
+/// What the along-path plots of a plan leave out ([`envelope`]): `None` when every point is drawn.
+fn line_thinning_note(plan: &ReportPlan<'_>) -> Option<String> {
+    let n = plan.points.len();
+    if n <= 2 * MAX_LINE_BUCKETS {
+        return None;
+    }
+    let b = n.div_ceil(MAX_LINE_BUCKETS);
+    Some(format!(
+        "{}: the lines along the path draw the smallest and the largest value of every {b} consecutive points of the {n} ({} groups); every point is in the CSV file and the workbook.",
+        plan.name,
+        n.div_ceil(b)
+    ))
+}
+
 fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     let mut r: Option<(f64, f64)> = None;
     for v in values.filter(|v| v.is_finite()) {
@@ -1069,7 +1101,11 @@ pub fn render_html(data: &ReportData<'_>) -> String {
     }
 
     if !data.plans.is_empty() {
-        h.push_str("<h2 id=\"deviation-maps\">Deviation along the toolpath</h2>\n<div class=\"grid\">\n");
+        h.push_str("<h2 id=\"deviation-maps\">Deviation along the toolpath</h2>\n");
+        for note in data.plans.iter().filter_map(|p| map_thinning_note(data, p)) {
+            let _ = writeln!(h, "<p class=\"lead thinned\">{}</p>", escape_xml(&note));
+        }
+        h.push_str("<div class=\"grid\">\n");
         let range = colour_range(data);
         for (i, p) in data.plans.iter().enumerate() {
             let _ = writeln!(h, "<figure>{}</figure>", deviation_top_view(&format!("map-top-{i}"), data, p, range));
@@ -1078,7 +1114,11 @@ pub fn render_html(data: &ReportData<'_>) -> String {
         h.push_str("</div>\n");
     }
 
-    h.push_str("<h2 id=\"along-path\">Force, deviation and feed along the path</h2>\n<div class=\"grid\">\n");
+    h.push_str("<h2 id=\"along-path\">Force, deviation and feed along the path</h2>\n");
+    for note in data.plans.iter().filter_map(line_thinning_note) {
+        let _ = writeln!(h, "<p class=\"lead thinned\">{}</p>", escape_xml(&note));
+    }
+    h.push_str("<div class=\"grid\">\n");
     let metric = data.metric;
     let dev_label = match metric {
         ToleranceMetric::PeriodMean => "|d| period mean [mm]",
@@ -1336,6 +1376,18 @@ mod tests {
         assert!(html.contains("id=\"principal-stiffness\""));
     }
 
+    /// A plan of `points` with a nominal summary.
+    fn plan<'a>(name: &str, points: &'a [PointDeviation]) -> ReportPlan<'a> {
+        ReportPlan {
+            name: name.into(),
+            points,
+            feed: None,
+            summary: DeviationSummary { points: 200, cutting_points: 200, ..Default::default() },
+            process_time: Some(1.0),
+            setup: String::new(),
+        }
+    }
+
     /// Displays that do not mislead: points above the tolerance get a ring (their own colour
     /// stays inside it), an all-N/A plan gets a sentence instead of empty axes and no NaN
     /// reaches the page, the legend of the along-path plots sits outside the plot, and the
@@ -1343,15 +1395,6 @@ mod tests {
     #[test]
     fn out_of_tolerance_rings_all_na_series_and_legends() {
         let pts = sample();
-        let summary = DeviationSummary { points: 200, cutting_points: 200, ..Default::default() };
-        let plan = |name: &str, points| ReportPlan {
-            name: name.into(),
-            points,
-            feed: None,
-            summary,
-            process_time: Some(1.0),
-            setup: String::new(),
-        };
         let data = ReportData { tolerance: 1.5e-4, plans: vec![plan("a", &pts), plan("b", &pts)], ..Default::default() };
         let html = render_html(&data);
         let above = pts.iter().filter(|p| p.status.has_deviation() && p.deviation_base.mean.norm() > 1.5e-4).count();
@@ -1389,5 +1432,16 @@ mod tests {
         let (ex, ey) = envelope(&xs, &values);
         assert!(ex.len() <= 2 * MAX_LINE_BUCKETS + 2);
         assert!(ey.contains(&1.0), "the peak survives the envelope");
+        // The report says what it left out, with the counts; a small path gets no such note.
+        let data = ReportData { tolerance: 1.5e-4, plans: vec![plan("big", &pts)], ..Default::default() };
+        let html = render_html(&data);
+        let b = n.div_ceil(MAX_MAP_POINTS);
+        let note = format!("big: the maps draw {} of the {n} coloured cutting points (the largest deviation of every {b} consecutive ones)", keep.len());
+        assert!(html.contains(&note), "map thinning said");
+        let lb = n.div_ceil(MAX_LINE_BUCKETS);
+        assert!(html.contains(&format!("big: the lines along the path draw the smallest and the largest value of every {lb} consecutive points of the {n}")));
+        let few = sample();
+        let small = render_html(&ReportData { tolerance: 1.5e-4, plans: vec![plan("small", &few)], ..Default::default() });
+        assert!(!small.contains("class=\"lead thinned\""), "every point drawn: no note");
     }
 }

@@ -5,6 +5,7 @@
 pub mod atomic_write;
 pub mod deviation_tables;
 pub mod dynamic_files;
+pub mod fixed_decimal;
 pub mod html_report;
 pub mod interchange_workbook;
 pub mod modal_tables;
