@@ -11,17 +11,12 @@
 //! controlled 12-DOF model, the flexible-link model, the whole path with pose updates, the
 //! per-point harmonic steady state. Times are wall and process CPU (one thread).
 
-use nalgebra::{Isometry3, Vector3};
-use robomach::cell::{Cell, Placement, RotaryTable, tcp_along_flange_z};
-use robomach::craig_bampton::CraigBamptonOptions;
+use nalgebra::Vector3;
 use robomach::frequency_response::ReceptanceWorkspace;
 use robomach::harmonic_response::{HarmonicWorkspace, harmonics_for, model_periodic_response};
-use robomach::milling_forces::{CuttingConditions, Engagement, Material, MillingMode, Tool, feed_per_tooth, force_history};
-use robomach::multibody_assembly::{
-    ComputedTorqueGains, DriveModel, FlexibleLinkAssembly, RigidLinkAssembly, flexible_links_from_estimates,
-};
+use robomach::multibody_assembly::{ComputedTorqueGains, DriveModel, RigidLinkAssembly};
 use robomach::process_dynamics::{ProcessSettings, harmonic_process, simulate_process, tooth_period};
-use robomach::quasi_static::{DeviationModel, OperationForces, PathSettings, deviations, poses_along_path};
+use robomach::quasi_static::{DeviationModel, PathSettings, poses_along_path};
 use robomach::rigid_body_dynamics::{RobotInertia, bodies_in_base};
 use robomach::robot::{Frame, Joints, Robot};
 use robomach::time_integration::{Integrator, ModalTruncation, Scheme};
@@ -29,9 +24,9 @@ use robomach::toolpath::{ClPoint, MotionKind};
 use std::io::Write;
 use std::time::Instant;
 
-const RPM: f64 = 15915.494;
-const FEED: f64 = 2.5 / 60.0;
-const DURATION: f64 = 60.0;
+#[path = "../benches/common/case2_path.rs"]
+mod case2_path;
+use case2_path::{DURATION, FEED};
 
 fn cpu_seconds() -> f64 {
     // utime + stime of this process from /proc/self/stat (Linux), in clock ticks of 1/100 s.
@@ -57,20 +52,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let flexible = !args.iter().any(|a| a == "--no-flexible");
     std::fs::create_dir_all(&out_dir)?;
     let robot = Robot::gp225();
-    let cell = Cell {
-        table: RotaryTable { pose: Isometry3::translation(1.9, 0.0, 0.65), tilt: 0.0, rotation: 0.0 },
-        placement: Placement::default(),
-        tcp: tcp_along_flange_z(0.3),
-        tool_spin: 0.0,
-    };
+    let cell = case2_path::case2_cell();
     let dm = DeviationModel::new(&robot, &cell)?;
-    let cond = CuttingConditions {
-        tool: Tool::end_mill_10mm(),
-        material: Material::preset("al7075-t6").ok_or("material")?,
-        engagement: Engagement { axial_depth: 0.010, radial_depth: 0.0015, mode: MillingMode::Down },
-        feed_per_tooth: feed_per_tooth(FEED, RPM, 2),
-    };
-    let op = OperationForces { history: force_history(&cond, 40, 10), spindle_rpm: RPM, teeth: 2 };
+    let op = case2_path::case2_forces();
     let h = tooth_period(&op) / 40.0;
     let steps = (DURATION / h).round() as usize;
     let home = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
@@ -153,10 +137,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // 2. Flexible links.
     let mut flex_report = serde_json::Value::Null;
     if flexible {
-        let est = robomach::fe::gp225_links::gp225_link_estimates();
-        let options = CraigBamptonOptions { max_modes: 4, ..Default::default() };
-        let links = flexible_links_from_estimates(&est, 8, &options, 0.02)?;
-        let fa = FlexibleLinkAssembly::new(&robot, &inertia, links, &tcp, DriveModel::BrakesLocked)?;
+        let fa = case2_path::flexible_assembly(&robot, &inertia, &tcp);
         let model = fa.model_at(&q0);
         let mut dev_f = vec![0.0f64; 3 * steps];
         let (_, w_f, c_f) = timed(|| run(Scheme::ExactTransition, &model, &mut dev_f));
@@ -196,27 +177,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
 
     // 3. The whole 60 s path with pose updates: a zig-zag of 100 mm lines, 1.5 mm step-over,
-    //    CL points every mm; and the per-point harmonic steady state.
-    let mut pts = Vec::new();
-    let mut y = -0.018;
-    let mut fwd = true;
-    while pts.len() < (DURATION * FEED / 1e-3) as usize {
-        for k in 0..=100 {
-            let x = if fwd { -0.05 + k as f64 * 1e-3 } else { 0.05 - k as f64 * 1e-3 };
-            let dir = if k == 0 {
-                Vector3::y()
-            } else if fwd {
-                Vector3::x()
-            } else {
-                -Vector3::x()
-            };
-            pts.push(point(x, y, dir));
-        }
-        y += 0.0015;
-        fwd = !fwd;
-    }
-    let poses = poses_along_path(&dm, &pts, &PathSettings { home, ..Default::default() });
-    let quasi = deviations(&dm, &pts, &poses, &ops, &|_, _| {});
+    //    CL points every mm (`benches/common/case2_path.rs`, shared with the criterion bench);
+    //    and the per-point harmonic steady state.
+    let (dm, pts, poses, ops, quasi) = case2_path::path_case(&robot, &op);
     let settings = ProcessSettings::default();
     let (r, w_p, c_p) = timed(|| simulate_process(&dm, &locked, &pts, &poses, &ops, &quasi, &settings));
     let r = r?;
@@ -227,18 +190,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         r.discretizations
     );
     if flexible {
-        // The same path with flexible links: modes <= 1 kHz + residual flexibility, re-computed
-        // after 2 mrad of joint motion (the job file's flexible default), one thread.
-        let est = robomach::fe::gp225_links::gp225_link_estimates();
-        let options = CraigBamptonOptions { max_modes: 4, ..Default::default() };
-        let fa = FlexibleLinkAssembly::new(
-            &robot,
-            &inertia,
-            flexible_links_from_estimates(&est, 8, &options, 0.02)?,
-            &tcp,
-            DriveModel::BrakesLocked,
-        )?;
-        let fs = ProcessSettings { modal_cutoff_hz: Some(1000.0), rediscretize_joint_change: 2e-3, ..settings };
+        // The same path with flexible links: the call `flexible_path_modal_1khz_60s` benchmarks
+        // (modes <= 1 kHz + residual flexibility, re-computed after 2 mrad), one thread.
+        let fa = case2_path::flexible_assembly(&robot, &inertia, &tcp);
+        let fs = case2_path::flexible_path_settings();
         let (rf, w_f, c_f) = timed(|| simulate_process(&dm, &fa, &pts, &poses, &ops, &quasi, &fs));
         let rf = rf?;
         let sf = robomach::quasi_static::summarize(&rf.points, 1e-3, Default::default());

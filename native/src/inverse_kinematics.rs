@@ -415,7 +415,8 @@ impl BranchVisitor for NearestTo<'_> {
         if !self.bound.is_finite() {
             return self.best.is_none() && !self.any_geometric;
         }
-        let (Some(q2), Some(q3)) = (self.solver.joint_near_zero(1, th2, self.margin), self.solver.joint_near_zero(2, th3, self.margin))
+        let (Some(q2), Some(q3)) =
+            (self.solver.joint_near_zero(1, th2, self.margin), self.solver.joint_near_zero(2, th3, self.margin))
         else {
             return self.best.is_none() && !self.any_geometric;
         };
@@ -625,8 +626,11 @@ impl IkSolver {
                         visitor.solution(0, [th1, th2, th3, th4, th5, th6], Configuration { back, elbow_down, flip: flip_a });
                     }
                     if want_b {
-                        visitor
-                            .solution(1, [th1, th2, th3, th4 + PI, -th5, th6 + PI], Configuration { back, elbow_down, flip: flip_b });
+                        visitor.solution(
+                            1,
+                            [th1, th2, th3, th4 + PI, -th5, th6 + PI],
+                            Configuration { back, elbow_down, flip: flip_b },
+                        );
                     }
                 } else {
                     for (iw, gamma) in [g, -g].into_iter().enumerate() {
@@ -1001,7 +1005,8 @@ mod tests {
                     target.p *= 3.0; // out of reach
                 }
                 let margin = [0.0, 0.05, 0.6][k % 3];
-                let reference = if k % 2 == 0 { deg([0.0, 30.0, 0.0, 0.0, -60.0, 0.0]) } else { Joints::from_fn(|_, _| (rnd() - 0.5) * 7.0) };
+                let reference =
+                    if k % 2 == 0 { deg([0.0, 30.0, 0.0, 0.0, -60.0, 0.0]) } else { Joints::from_fn(|_, _| (rnd() - 0.5) * 7.0) };
                 s.solve(&target, margin, &mut all);
                 let best = all
                     .as_slice()

@@ -235,6 +235,9 @@ pub fn workbook_timestamp() -> i64 {
 pub fn save_workbook_atomic(path: &Path, workbook: &mut Workbook) -> Result<(), OutputError> {
     let created = ExcelDateTime::from_timestamp(workbook_timestamp()).map_err(|e| OutputError::xlsx(path, e))?;
     workbook.set_properties(&DocProperties::new().set_creation_datetime(&created));
+    // The fastest deflate level: the default (6) spent as long compressing a 100k-row sheet as
+    // writing it, for a file about a tenth smaller. Still byte-deterministic.
+    workbook.set_zip_compression_level(1);
     let bytes = workbook.save_to_buffer().map_err(|e| OutputError::xlsx(path, e))?;
     write_atomic_bytes(path, &bytes).map_err(|e| OutputError::io(path, e))
 }

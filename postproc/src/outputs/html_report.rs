@@ -1436,10 +1436,15 @@ mod tests {
         let data = ReportData { tolerance: 1.5e-4, plans: vec![plan("big", &pts)], ..Default::default() };
         let html = render_html(&data);
         let b = n.div_ceil(MAX_MAP_POINTS);
-        let note = format!("big: the maps draw {} of the {n} coloured cutting points (the largest deviation of every {b} consecutive ones)", keep.len());
+        let note = format!(
+            "big: the maps draw {} of the {n} coloured cutting points (the largest deviation of every {b} consecutive ones)",
+            keep.len()
+        );
         assert!(html.contains(&note), "map thinning said");
         let lb = n.div_ceil(MAX_LINE_BUCKETS);
-        assert!(html.contains(&format!("big: the lines along the path draw the smallest and the largest value of every {lb} consecutive points of the {n}")));
+        assert!(html.contains(&format!(
+            "big: the lines along the path draw the smallest and the largest value of every {lb} consecutive points of the {n}"
+        )));
         let few = sample();
         let small = render_html(&ReportData { tolerance: 1.5e-4, plans: vec![plan("small", &few)], ..Default::default() });
         assert!(!small.contains("class=\"lead thinned\""), "every point drawn: no note");
