@@ -220,8 +220,9 @@ fn map_thinning_note(data: &ReportData<'_>, plan: &ReportPlan<'_>) -> Option<Str
     }
     let drawn = map_subset(plan.points, &values).len();
     let crosses = failed.div_ceil(failed.div_ceil(MAX_MAP_POINTS).max(1));
+    let crosses = if failed > 0 { format!(" and {crosses} of the {failed} crosses") } else { String::new() };
     Some(format!(
-        "{}: the maps draw {drawn} of the {coloured} coloured cutting points (the largest deviation of every {} consecutive ones) and {crosses} of the {failed} crosses; every point is in the CSV file and the workbook.",
+        "{}: the maps draw {drawn} of the {coloured} coloured cutting points (the largest deviation of every {} consecutive ones){crosses}; every point is in the CSV file and the workbook.",
         plan.name,
         coloured.div_ceil(MAX_MAP_POINTS).max(1)
     ))
