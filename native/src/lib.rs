@@ -13,6 +13,7 @@
 //! section numbers in doc comments refer to those documents. SI units throughout (m, rad, N, s);
 //! file formats live in `robomach-postproc`.
 
+pub mod calibration;
 pub mod cell;
 pub mod chatter;
 pub mod compensation;
