@@ -141,8 +141,9 @@ def test_motion_and_line_ranges_and_fixed_feed(tmp_path, robomach_cli):
 def test_paging_is_the_cli_output(tmp_path, robomach_cli):
     src = relative(SAMPLES / "gcode/bracket-finish.nc")
     out = tmp_path / "cli"
-    robomach_cli("rewrite", src, "--max-lines-per-page", "16", "-o", out)
-    files = robomach.read_program(SAMPLES / "gcode/bracket-finish.nc").rewrite(max_lines_per_page=16)
+    # 20 lines: the main program's 14 plus robomach's 3-line header fit, the subprograms page
+    robomach_cli("rewrite", src, "--max-lines-per-page", "20", "-o", out)
+    files = robomach.read_program(SAMPLES / "gcode/bracket-finish.nc").rewrite(max_lines_per_page=20)
     assert len(files) > 1
     assert sorted(n for n, _ in files) == sorted(p.name for p in out.iterdir())
     for name, text in files:
@@ -178,7 +179,10 @@ def test_program_name_and_header_are_the_cli_output(tmp_path, robomach_cli):
     out = tmp_path / "cli"
     robomach_cli("rewrite", src, "--feed-scale", "0.9", "--program-name", "POCKET_2", "-o", out)
     files = robomach.read_program(SAMPLES / "krl/POCKET_MILL.src").rewrite(feed_scale=0.9, program_name="POCKET_2")
-    assert sorted(n for n, _ in files) == sorted(p.name for p in out.iterdir()) == ["POCKET_2.dat", "POCKET_2.src"]
+    # with a byte copy of the $config.dat the program reads, so that the folder reads back alone
+    names = ["$config.dat", "POCKET_2.dat", "POCKET_2.src"]
+    assert sorted(n for n, _ in files) == sorted(p.name for p in out.iterdir()) == names
+    assert (out / "$config.dat").read_bytes() == (SAMPLES / "krl/$config.dat").read_bytes()
     for name, text in files:
         assert text.encode() == (out / name).read_bytes()
     src_text = dict(files)["POCKET_2.src"]
