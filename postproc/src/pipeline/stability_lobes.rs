@@ -98,7 +98,8 @@ pub fn pose_modes(robot: &LinearizedModel, tcp_axes: &Matrix3<f64>, tool: &ToolM
 pub fn cut_frame(feed: &Vector3<f64>, tool_axis: &Vector3<f64>) -> Result<Matrix3<f64>, String> {
     let z = tool_axis.normalize();
     let x = feed - z * z.dot(feed);
-    if !(x.norm() > 1e-9 * feed.norm().max(1e-300)) {
+    // NaN (a non-finite feed or axis) fails too.
+    if x.norm().is_nan() || x.norm() <= 1e-9 * feed.norm().max(1e-300) {
         return Err("the feed direction is along the tool axis: no cut frame (plunge moves have no lobes)".into());
     }
     let x = x.normalize();
