@@ -20,13 +20,12 @@ use robomach::quasi_static::{DeviationModel, PathSettings, poses_along_path};
 use robomach::rigid_body_dynamics::{RobotInertia, bodies_in_base};
 use robomach::robot::{Frame, Joints, Robot};
 use robomach::time_integration::{Integrator, ModalTruncation, Scheme};
-use robomach::toolpath::{ClPoint, MotionKind};
 use std::io::Write;
 use std::time::Instant;
 
 #[path = "../benches/common/case2_path.rs"]
 mod case2_path;
-use case2_path::{DURATION, FEED};
+use case2_path::DURATION;
 
 fn cpu_seconds() -> f64 {
     // utime + stime of this process from /proc/self/stat (Linux), in clock ticks of 1/100 s.
@@ -58,19 +57,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let h = tooth_period(&op) / 40.0;
     let steps = (DURATION / h).round() as usize;
     let home = Joints::from_fn(|i, _| [0.0f64, 30.0, 0.0, 0.0, -60.0, 0.0][i].to_radians());
-    let point = |x: f64, y: f64, dir: Vector3<f64>| ClPoint {
-        position: Vector3::new(x, y, 0.0),
-        tool_axis: Vector3::z_axis(),
-        tool_x: None,
-        feed_direction: dir,
-        feed: FEED,
-        kind: MotionKind::Feed,
-        motion: 0,
-        line: 1,
-        operation: 0,
-        arc_length: 0.0,
-    };
-    let p0 = [point(0.0, 0.0, Vector3::x())];
+    let p0 = [case2_path::cl_point(0.0, 0.0, Vector3::x())];
     let pose0 = poses_along_path(&dm, &p0, &PathSettings { home, ..Default::default() })[0];
     let q0 = pose0.q;
     let ops = vec![Some(op.clone())];

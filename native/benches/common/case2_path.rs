@@ -68,11 +68,10 @@ pub fn flexible_path_settings() -> ProcessSettings {
 /// The path's model, points, poses, operations and quasi-static records.
 pub type PathCase = (DeviationModel, Vec<ClPoint>, Vec<PathPose>, Vec<Option<OperationForces>>, Vec<PointDeviation>);
 
-/// Zig-zag of 100 mm lines along x, 1.5 mm step-over, CL points every mm, on the case-2 cell
-/// with a vertical tool; enough lines for 60 s at 2,500 mm/min.
-pub fn path_case(robot: &Robot, op: &OperationForces) -> PathCase {
-    let dm = DeviationModel::new(robot, &case2_cell()).expect("cell");
-    let point = |x: f64, y: f64, dir: Vector3<f64>| ClPoint {
+/// A cutting CL point of the case at `(x, y, 0)` [m] in the part frame, feeding along `dir` at
+/// [`FEED`] with a vertical tool.
+pub fn cl_point(x: f64, y: f64, dir: Vector3<f64>) -> ClPoint {
+    ClPoint {
         position: Vector3::new(x, y, 0.0),
         tool_axis: Vector3::z_axis(),
         tool_x: None,
@@ -83,7 +82,14 @@ pub fn path_case(robot: &Robot, op: &OperationForces) -> PathCase {
         line: 1,
         operation: 0,
         arc_length: 0.0,
-    };
+    }
+}
+
+/// Zig-zag of 100 mm lines along x, 1.5 mm step-over, CL points every mm, on the case-2 cell
+/// with a vertical tool; enough lines for 60 s at 2,500 mm/min.
+pub fn path_case(robot: &Robot, op: &OperationForces) -> PathCase {
+    let dm = DeviationModel::new(robot, &case2_cell()).expect("cell");
+    let point = cl_point;
     let mut pts = Vec::new();
     let (mut y, mut fwd) = (-0.018, true);
     while pts.len() < (DURATION * FEED / 1e-3) as usize {

@@ -158,13 +158,18 @@ pub struct PathLength {
 impl PathLength {
     /// The distance to `p` (after the points before it).
     pub fn next(&mut self, p: &PointDeviation) -> f64 {
+        self.to(p.position_part)
+    }
+
+    /// The distance to the point at `position` (part frame), after the points before it.
+    pub fn to(&mut self, position: nalgebra::Vector3<f64>) -> f64 {
         if let Some(q) = self.previous {
-            let d = (p.position_part - q).norm();
+            let d = (position - q).norm();
             if d.is_finite() {
                 self.total += d;
             }
         }
-        self.previous = Some(p.position_part);
+        self.previous = Some(position);
         self.total
     }
 }
@@ -329,20 +334,13 @@ fn point_column(header: &str) -> u16 {
 /// against the path length; the deviation magnitude chart carries the tolerance line (its two
 /// points are written on the summary sheet, column [`TOLERANCE_LINE_COLUMN`]).
 fn add_point_charts(ws: &mut Worksheet, points: &[PointDeviation], tolerance: f64) -> Result<(), XlsxError> {
-    use crate::outputs::workbook_charts::{ChartData, insert_charts, line_chart};
+    use crate::outputs::workbook_charts::{ChartData, add_tolerance_line, insert_charts, line_chart};
     if points.is_empty() {
         return Ok(());
     }
     let n = points.len();
     let mut along = PathLength::default();
     let length = points.iter().map(|p| along.next(p)).last().unwrap_or(0.0) * M_TO_MM;
-    let t = TOLERANCE_LINE_COLUMN;
-    ws.write_string(0, t, "tolerance line: path length [mm]")?;
-    ws.write_string(0, t + 1, "tolerance [mm]")?;
-    for (r, x) in [(1u32, 0.0), (2, tidy(length, FILE_DECIMALS))] {
-        ws.write_number(r, t, x)?;
-        ws.write_number(r, t + 1, tidy(tolerance * M_TO_MM, FILE_DECIMALS))?;
-    }
     let data = ChartData { sheet: POINTS_SHEET, first_row: 1, last_row: n as u32, x_col: point_column("path length [mm]") };
     let c = point_column;
     let x = "path length [mm]";
@@ -353,14 +351,7 @@ fn add_point_charts(ws: &mut Worksheet, points: &[PointDeviation], tolerance: f6
         &data,
         &[("|d| mean", c("|d| mean [mm]")), ("|d| peak", c("|d| peak [mm]"))],
     );
-    magnitude
-        .add_series()
-        .set_name("tolerance")
-        .set_categories((SUMMARY_SHEET, 1, t, 2, t))
-        .set_values((SUMMARY_SHEET, 1, t + 1, 2, t + 1))
-        .set_format(rust_xlsxwriter::ChartFormat::new().set_line(
-            rust_xlsxwriter::ChartLine::new().set_color("C00000").set_dash_type(rust_xlsxwriter::ChartLineDashType::Dash),
-        ));
+    add_tolerance_line(ws, SUMMARY_SHEET, TOLERANCE_LINE_COLUMN, length, tolerance * M_TO_MM, &mut magnitude)?;
     let charts = [
         magnitude,
         line_chart(

@@ -250,18 +250,8 @@ const FEEDS_PATH_LENGTH_COLUMN: u16 = 9;
 
 /// Distance along the toolpath (part frame) to each point [mm].
 fn path_lengths_mm(points: &[ClPoint]) -> Vec<f64> {
-    let mut along = 0.0;
-    let mut previous: Option<&ClPoint> = None;
-    points
-        .iter()
-        .map(|p| {
-            if let Some(q) = previous {
-                along += (p.position - q.position).norm();
-            }
-            previous = Some(p);
-            along * 1e3
-        })
-        .collect()
+    let mut along = crate::outputs::deviation_tables::PathLength::default();
+    points.iter().map(|p| along.to(p.position) * 1e3).collect()
 }
 
 /// The "Trade-off" sheet: every feed schedule tried (points above tolerance against feed-move
@@ -331,17 +321,9 @@ fn add_feed_charts(
     length_mm: f64,
     tolerance: f64,
 ) -> Result<(), rust_xlsxwriter::XlsxError> {
-    use crate::outputs::workbook_charts::{ChartData, insert_charts, line_chart};
-    use rust_xlsxwriter::{ChartFormat, ChartLine, ChartLineDashType};
+    use crate::outputs::workbook_charts::{ChartData, add_tolerance_line, insert_charts, line_chart};
     if o.points.is_empty() {
         return Ok(());
-    }
-    let t = TOLERANCE_LINE_COLUMN;
-    ws.write_string(0, t, "tolerance line: path length [mm]")?;
-    ws.write_string(0, t + 1, "tolerance [mm]")?;
-    for (r, x) in [(1u32, 0.0), (2, tidy(length_mm, FILE_DECIMALS))] {
-        ws.write_number(r, t, x)?;
-        ws.write_number(r, t + 1, tidy(tolerance * 1e3, FILE_DECIMALS))?;
     }
     let data = ChartData { sheet: "Feeds", first_row: 1, last_row: o.points.len() as u32, x_col: FEEDS_PATH_LENGTH_COLUMN };
     let mut feeds = vec![("initial", 4u16)];
@@ -352,12 +334,7 @@ fn add_feed_charts(
     let x = "path length [mm]";
     let mut deviation =
         line_chart("Deviation magnitude before and after", x, "|d| period mean [mm]", &data, &[("initial", 7), ("robomach", 8)]);
-    deviation
-        .add_series()
-        .set_name("tolerance")
-        .set_categories(("Before-After", 1, t, 2, t))
-        .set_values(("Before-After", 1, t + 1, 2, t + 1))
-        .set_format(ChartFormat::new().set_line(ChartLine::new().set_color("C00000").set_dash_type(ChartLineDashType::Dash)));
+    add_tolerance_line(ws, "Before-After", TOLERANCE_LINE_COLUMN, length_mm, tolerance * 1e3, &mut deviation)?;
     let charts = [line_chart("Feed rate along the toolpath", x, "feed [mm/min]", &data, &feeds), deviation];
     insert_charts(ws, 1, 7, &charts)
 }

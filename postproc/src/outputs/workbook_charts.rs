@@ -24,6 +24,34 @@ pub struct ChartData<'a> {
     pub x_col: u16,
 }
 
+/// The tolerance line on a chart against the path length: writes its two points (path length
+/// 0 and `length_mm`, both at `tolerance_mm`) with their headers into columns `col` and `col + 1`,
+/// rows 0-2, of `ws` (the sheet named `sheet`) and adds them to `chart` as a dashed red series.
+pub fn add_tolerance_line(
+    ws: &mut Worksheet,
+    sheet: &str,
+    col: u16,
+    length_mm: f64,
+    tolerance_mm: f64,
+    chart: &mut Chart,
+) -> Result<(), XlsxError> {
+    use crate::outputs::{FILE_DECIMALS, tidy};
+    use rust_xlsxwriter::{ChartFormat, ChartLine, ChartLineDashType};
+    ws.write_string(0, col, "tolerance line: path length [mm]")?;
+    ws.write_string(0, col + 1, "tolerance [mm]")?;
+    for (r, x) in [(1u32, 0.0), (2, tidy(length_mm, FILE_DECIMALS))] {
+        ws.write_number(r, col, x)?;
+        ws.write_number(r, col + 1, tidy(tolerance_mm, FILE_DECIMALS))?;
+    }
+    chart
+        .add_series()
+        .set_name("tolerance")
+        .set_categories((sheet, 1, col, 2, col))
+        .set_values((sheet, 1, col + 1, 2, col + 1))
+        .set_format(ChartFormat::new().set_line(ChartLine::new().set_color("C00000").set_dash_type(ChartLineDashType::Dash)));
+    Ok(())
+}
+
 /// A straight-line scatter chart of the columns `series` (name, column) against the x column,
 /// with axis titles (units included by the caller).
 pub fn line_chart(title: &str, x_title: &str, y_title: &str, data: &ChartData<'_>, series: &[(&str, u16)]) -> Chart {
