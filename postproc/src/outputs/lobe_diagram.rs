@@ -33,6 +33,9 @@ pub fn write_lobes_csv(path: &Path, s: &LobeStudy) -> Result<(), OutputError> {
 /// Lines of text describing the result (stability of the planned cut, mode coupling).
 pub fn study_lines(s: &LobeStudy) -> Vec<String> {
     let (rpm, depth) = s.operating_point;
+    // An infinite critical depth: nothing limits the depth within the scanned range.
+    let depth_mm =
+        |v: f64| if v.is_finite() { format!("{} mm", mm(v)) } else { "none found (stable at every scanned depth)".into() };
     let mut l = Vec::new();
     l.push(format!(
         "cut: {} teeth, entry {:.1} deg, exit {:.1} deg; {} modes in the lobes ({:.0}-{:.0} Hz)",
@@ -46,11 +49,11 @@ pub fn study_lines(s: &LobeStudy) -> Vec<String> {
     match s.stability {
         Some(st) => {
             l.push(format!(
-                "planned {:.0} rpm, a_p {:.3} mm: critical depth {} mm, margin {:.2} ({})",
+                "planned {:.0} rpm, a_p {:.3} mm: critical depth {}, margin {} ({})",
                 rpm,
                 depth * 1e3,
-                mm(st.critical_depth),
-                st.margin,
+                depth_mm(st.critical_depth),
+                if st.margin.is_finite() { format!("{:.2}", st.margin) } else { "unbounded".into() },
                 if st.chatters() { "CHATTER predicted" } else { "stable" }
             ));
             if st.chatters() {
@@ -70,9 +73,9 @@ pub fn study_lines(s: &LobeStudy) -> Vec<String> {
     }
     match &s.mode_coupling {
         Some(mc) => l.push(format!(
-            "mode coupling ({} low modes): critical depth {} mm{}; principal stiffness {:.2} / {:.2} N/um, compliant direction {:.0} deg from the feed, mean force {:.0} deg",
+            "mode coupling ({} low modes): critical depth {}{}; principal stiffness {:.2} / {:.2} N/um, compliant direction {:.0} deg from the feed, mean force {:.0} deg",
             s.coupling_modes.len(),
-            if mc.critical_depth.is_finite() { mm(mc.critical_depth) } else { "none found".into() },
+            depth_mm(mc.critical_depth),
             if mc.critical_depth < depth { " - BELOW the planned depth" } else { "" },
             mc.principal_stiffness[0] * 1e-6,
             mc.principal_stiffness[1] * 1e-6,
